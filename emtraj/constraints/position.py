@@ -1,0 +1,29 @@
+"""Joint position limits, eq. (14a): q_ <= q(t) <= q̄."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Constraint, Samples
+
+
+class JointPosition(Constraint):
+    """(2q − (q̄ + q_)) / (q̄ − q_) in [−1, 1]: ±1 at the mechanical stops (eq. 14a).
+
+    Continuous joints have no stops and are left out.
+    """
+
+    name = "position"
+    equation = "14a"
+    description = "joint position within its stops, as a fraction of the half range"
+
+    def ratio(self, s: Samples):
+        bounded = self.applies_to(s)
+        lower = np.where(bounded, s.lower, -1.0)
+        upper = np.where(bounded, s.upper, 1.0)
+        centre = s.per_joint((upper + lower) / 2)
+        half_range = s.per_joint((upper - lower) / 2)
+        return (s.q - centre) / half_range
+
+    def applies_to(self, s: Samples) -> np.ndarray:
+        return np.isfinite(s.lower) & np.isfinite(s.upper)

@@ -1,0 +1,76 @@
+"""The errors emtraj raises.
+
+Every error is an :class:`EmtrajError`; its message names the file, joint and field at fault and
+says what was expected, so that the command line can print it as one line and exit non-zero.
+"""
+
+from __future__ import annotations
+
+
+class EmtrajError(Exception):
+    """Base class of every error emtraj raises on purpose."""
+
+    #: Exit status the command line uses for this error (2: bad input or usage).
+    exit_code = 2
+
+
+class RobotDescriptionError(EmtrajError):
+    """The URDF cannot be read, or describes a robot emtraj cannot plan for."""
+
+
+class UnsupportedJointError(RobotDescriptionError):
+    """A joint type that emtraj does not plan for (free-flyer, spherical, planar, ...)."""
+
+    def __init__(self, joint: str, joint_type: str, source: str = ""):
+        self.joint = joint
+        self.joint_type = joint_type
+        where = f"{source}: " if source else ""
+        super().__init__(
+            f"{where}joint '{joint}' is of type {joint_type}, which emtraj does not plan for; "
+            "emtraj plans fixed-base chains and trees of revolute, continuous and prismatic joints "
+            "(make the joint fixed, or remove the floating base)"
+        )
+
+
+class MotorTableError(EmtrajError):
+    """The motor and amplifier table is missing a field, has a bad value, or names a bad joint."""
+
+    def __init__(self, source: str, joint: str | None, field: str | None, problem: str):
+        self.source = source
+        self.joint = joint
+        self.field = field
+        where = source
+        if joint is not None:
+            where += f": joint '{joint}'"
+        if field is not None:
+            where += f": field '{field}'"
+        super().__init__(f"{where}: {problem}")
+
+
+class TaskError(EmtrajError):
+    """A planning request that cannot be met as asked (start or goal out of range, bad option)."""
+
+
+class StaticHoldError(TaskError):
+    """The motors cannot hold the robot still at a configuration against gravity."""
+
+    def __init__(self, where: str, joint: str, current: float, limit: float, limit_name: str):
+        self.joint = joint
+        self.current = current
+        self.limit = limit
+        super().__init__(
+            f"the motors cannot hold the robot still at the {where}: joint '{joint}' needs "
+            f"{abs(current):.3f} A against gravity, more than its {limit_name} of {limit:.3f} A "
+            f"(by {abs(current) - limit:.3f} A); choose another {where} configuration or a "
+            "stronger motor or larger gear ratio"
+        )
+
+
+class InfeasibleTrajectoryError(EmtrajError):
+    """No trajectory was found that satisfies every constraint on the dense audit grid."""
+
+    exit_code = 1
+
+
+class SolutionFileError(EmtrajError):
+    """A saved solution file cannot be read, or does not match the robot it is used with."""

@@ -1,0 +1,331 @@
+"""DC motors and their amplifiers: the table, and the electrical model of eqs. (3), (4), (7) and (11).
+
+A motor table is a TOML file with one section per URDF joint::
+
+    [joints.shoulder]
+    gear_ratio = 1.0          # N [-], motor speed = N * joint speed (eq. 3a)
+    rotor_inertia = 0.0       # J_m [kg m^2] at the motor shaft
+    coulomb_friction = 0.62   # F_c [N m] joint side (eq. 2b)
+    viscous_friction = 0.07   # F_v [N m s/rad] joint side (eq. 2b)
+    resistance = 1.63         # R [ohm]
+    inductance = 0.002        # L [H]
+    torque_constant = 1.447   # K [N m/A] = back-EMF constant [V s/rad]
+    peak_current = 11.84      # I_p [A] (eq. 9b)
+    continuous_current = 12.6 # I_c [A], RMS bound (eq. 9c, 14f)
+    max_motor_speed = 7.0     # [rad/s] at the motor shaft (eq. 8)
+    [joints.shoulder.amplifier]
+    max_current = 11.84       # I_A [A] (eq. 10a)
+    max_voltage = 40.0        # U_A [V] (eq. 10b)
+    nominal_voltage = 40.0    # U_nom [V]
+    max_current_rate = 1e4    # dI_A [A/s] (eq. 10c)
+
+The functions at the bottom of this module are plain arithmetic, so they work alike on NumPy arrays
+(shape ``(..., n_joints)``) and on CasADi column vectors inside a nonlinear program.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import MotorTableError
+
+
+@dataclass(frozen=True)
+class Amplifier:
+    """The servo amplifier that feeds one motor (eq. 10)."""
+
+    max_current: float
+    """Ī_A [A]: the most current the amplifier delivers (eq. 10a)."""
+    max_voltage: float
+    """Ū_A [V]: the most voltage the amplifier applies (eq. 10b)."""
+    nominal_voltage: float
+    """U_nom [V]: the supply voltage the motor is rated at."""
+    max_current_rate: float
+    """dĪ_A [A/s]: the fastest current change the current loop follows (eq. 10c)."""
+
+
+@dataclass(frozen=True)
+class Motor:
+    """One joint's permanent-magnet DC motor and gear train (eqs. 3, 4, 7)."""
+
+    joint: str
+    """The URDF joint the motor drives."""
+    gear_ratio: float
+    """N [-]: motor speed = N × joint speed, joint torque = N × motor torque (eq. 3)."""
+    rotor_inertia: float
+    """J_m [kg·m²] at the motor shaft; it adds J_m·N² at the joint (eq. 5)."""
+    resistance: float
+    """R [Ω], armature resistance (eq. 7a)."""
+    inductance: float
+    """L [H], armature inductance (eq. 7a)."""
+    torque_constant: float
+    """K [N·m/A], equal to the back-EMF constant [V·s/rad] (eq. 7b)."""
+    peak_current: float
+    """Ī_p [A]: the pulse current that does not demagnetise the motor (eq. 9b)."""
+    continuous_current: float
+    """Ī_c [A]: the continuous (RMS) current the windings dissipate (eq. 9c)."""
+    max_motor_speed: float
+    """q̄̇_m [rad/s] at the motor shaft (eq. 8)."""
+    amplifier: Amplifier
+    coulomb_friction: float | None = None
+    """F_c [N·m] at the joint (eq. 2b); None: take it from the URDF ``<dynamics friction>``."""
+    viscous_friction: float | None = None
+    """F_v [N·m·s/rad] at the joint (eq. 2b); None: take it from the URDF ``<dynamics damping>``."""
+    gear_efficiency: float = 1.0
+    """η [-] of the gear train: the motor supplies joint torque / (N·η), in both directions."""
+
+    @property
+    def current_limit(self) -> float:
+        """Ī = min(Ī_p, Ī_A) [A], the instantaneous current bound of eqs. (12) and (14c)."""
+        return min(self.peak_current, self.amplifier.max_current)
+
+    @property
+    def voltage_limit(self) -> float:
+        """Ū = min(U_nom, Ū_A) [V], the voltage bound of eqs. (12) and (14d)."""
+        return min(self.amplifier.nominal_voltage, self.amplifier.max_voltage)
+
+    @property
+    def reflected_inertia(self) -> float:
+        """J_m·N² [kg·m²]: the rotor inertia seen at the joint (eq. 5)."""
+        return self.rotor_inertia * self.gear_ratio**2
+
+    @property
+    def joint_speed_limit(self) -> float:
+        """q̄̇_m / N [rad/s]: the motor-speed bound expressed at the joint (eqs. 3a, 8)."""
+        return self.max_motor_speed / self.gear_ratio
+
+    @property
+    def continuous_joint_torque(self) -> float:
+        """K·Ī_c·N·η [N·m]: the joint torque the motor sustains continuously."""
+        return self.torque_constant * self.continuous_current * self.gear_ratio * self.gear_efficiency
+
+    @property
+    def peak_joint_torque(self) -> float:
+        """K·Ī·N·η [N·m]: the short-term joint torque at the current bound Ī."""
+        return self.torque_constant * self.current_limit * self.gear_ratio * self.gear_efficiency
+
+
+# The table's fields: name -> (required, strictly positive, unit/description for messages).
+_MOTOR_FIELDS: dict[str, tuple[bool, bool, str]] = {
+    "gear_ratio": (False, True, "N [-], motor speed / joint speed"),
+    "rotor_inertia": (False, False, "J_m [kg m^2] at the motor shaft"),
+    "coulomb_friction": (False, False, "F_c [N m] at the joint"),
+    "viscous_friction": (False, False, "F_v [N m s/rad] at the joint"),
+    "gear_efficiency": (False, True, "eta [-] in (0, 1]"),
+    "resistance": (True, True, "R [ohm]"),
+    "inductance": (True, False, "L [H]"),
+    "torque_constant": (True, True, "K [N m/A]"),
+    "peak_current": (True, True, "I_p [A]"),
+    "continuous_current": (True, True, "I_c [A]"),
+    "max_motor_speed": (True, True, "[rad/s] at the motor shaft"),
+}
+_AMPLIFIER_FIELDS: dict[str, tuple[bool, bool, str]] = {
+    "max_current": (True, True, "I_A [A]"),
+    "max_voltage": (True, True, "U_A [V]"),
+    "nominal_voltage": (True, True, "U_nom [V]"),
+    "max_current_rate": (True, True, "dI_A [A/s]"),
+}
+
+
+@dataclass(frozen=True)
+class MotorTable:
+    """The motors of a robot, one per joint, as read from a motor table."""
+
+    source: str
+    """Where the table came from (a file path), for messages."""
+    motors: tuple[Motor, ...]
+
+    def __getitem__(self, joint: str) -> Motor:
+        for motor in self.motors:
+            if motor.joint == joint:
+                return motor
+        raise KeyError(joint)
+
+    def __contains__(self, joint: object) -> bool:
+        return any(motor.joint == joint for motor in self.motors)
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """The joint names, in the table's order."""
+        return tuple(motor.joint for motor in self.motors)
+
+
+def load_motor_table(path: str | Path) -> MotorTable:
+    """Read and validate a motor table (TOML, SI units; see the module docstring)."""
+    return motor_table_from_dict(read_toml(path), source=str(path))
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The parsed TOML file; a :class:`MotorTableError` naming the file if it cannot be read."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise MotorTableError(
+            str(path), None, None, f"cannot read the motor table ({exc.strerror})"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MotorTableError(str(path), None, None, f"not valid TOML ({exc})") from None
+
+
+def motor_table_from_dict(data: Mapping[str, Any], source: str = "<motor table>") -> MotorTable:
+    """Validate a motor table already parsed into a dictionary ``{"joints": {name: {...}}}``."""
+    joints = data.get("joints")
+    if not isinstance(joints, Mapping) or not joints:
+        raise MotorTableError(
+            source, None, "joints", "expected one [joints.<urdf joint name>] section per motor"
+        )
+    unknown_top = set(data) - {"joints", "robot"}
+    if unknown_top:
+        raise MotorTableError(
+            source, None, sorted(unknown_top)[0], "unknown section; expected [joints.<name>]"
+        )
+    return MotorTable(
+        source=source,
+        motors=tuple(_motor_from_dict(name, row, source) for name, row in joints.items()),
+    )
+
+
+def _motor_from_dict(joint: str, row: Any, source: str) -> Motor:
+    if not isinstance(row, Mapping):
+        raise MotorTableError(source, joint, None, "expected a table of motor fields")
+    known = set(_MOTOR_FIELDS) | {"amplifier"}
+    for name in row:
+        if name not in known:
+            raise MotorTableError(
+                source, joint, name, f"unknown field; the fields are {', '.join(sorted(known))}"
+            )
+    values = {name: _number(row, name, spec, source, joint) for name, spec in _MOTOR_FIELDS.items()}
+    amp_row = row.get("amplifier")
+    if not isinstance(amp_row, Mapping):
+        raise MotorTableError(
+            source, joint, "amplifier", "missing [joints.<name>.amplifier] section"
+        )
+    for name in amp_row:
+        if name not in _AMPLIFIER_FIELDS:
+            raise MotorTableError(
+                source, joint, f"amplifier.{name}",
+                f"unknown field; the fields are {', '.join(sorted(_AMPLIFIER_FIELDS))}",
+            )
+    amp = {
+        name: _number(amp_row, name, spec, source, joint, prefix="amplifier.")
+        for name, spec in _AMPLIFIER_FIELDS.items()
+    }
+    if values["gear_efficiency"] is not None and values["gear_efficiency"] > 1.0:
+        raise MotorTableError(
+            source, joint, "gear_efficiency", f"got {values['gear_efficiency']}, expected a value in (0, 1]"
+        )
+    motor_kwargs = {
+        "joint": joint,
+        "amplifier": Amplifier(**amp),
+        # gear_ratio None: let the robot loader take a URDF <transmission>, or 1.
+        "gear_ratio": values.pop("gear_ratio"),
+        "rotor_inertia": values.pop("rotor_inertia") or 0.0,
+        "gear_efficiency": values.pop("gear_efficiency") or 1.0,
+    }
+    motor_kwargs.update(values)
+    return Motor(**motor_kwargs)
+
+
+def _number(
+    row: Mapping[str, Any],
+    name: str,
+    spec: tuple[bool, bool, str],
+    source: str,
+    joint: str,
+    prefix: str = "",
+) -> float | None:
+    required, positive, meaning = spec
+    if name not in row:
+        if required:
+            raise MotorTableError(source, joint, prefix + name, f"missing; expected {meaning}")
+        return None
+    value = row[name]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise MotorTableError(
+            source, joint, prefix + name, f"got {value!r}, expected a finite number: {meaning}"
+        )
+    if positive and value <= 0:
+        raise MotorTableError(source, joint, prefix + name, f"got {value}, expected > 0: {meaning}")
+    if value < 0:
+        raise MotorTableError(source, joint, prefix + name, f"got {value}, expected >= 0: {meaning}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class MotorParameters:
+    """The motor data of the planned joints as arrays ``(n_joints,)``, in joint order.
+
+    These arrays (or CasADi symbols of the same shape, for motor-sizing studies) are what the
+    electrical model below and the planner's constraints read.
+    """
+
+    gear_ratio: Any
+    torque_constant: Any
+    resistance: Any
+    inductance: Any
+    gear_efficiency: Any
+    current_limit: Any
+    """Ī = min(Ī_p, Ī_A) [A]."""
+    voltage_limit: Any
+    """Ū = min(U_nom, Ū_A) [V]."""
+    current_rate_limit: Any
+    """dĪ_A [A/s]."""
+    continuous_current: Any
+    """Ī_c [A]."""
+    max_motor_speed: Any
+    """[rad/s] at the motor shaft."""
+
+    @classmethod
+    def from_motors(cls, motors: tuple[Motor, ...]) -> MotorParameters:
+        def column(get):
+            return np.array([float(get(m)) for m in motors])
+
+        return cls(
+            gear_ratio=column(lambda m: m.gear_ratio),
+            torque_constant=column(lambda m: m.torque_constant),
+            resistance=column(lambda m: m.resistance),
+            inductance=column(lambda m: m.inductance),
+            gear_efficiency=column(lambda m: m.gear_efficiency),
+            current_limit=column(lambda m: m.current_limit),
+            voltage_limit=column(lambda m: m.voltage_limit),
+            current_rate_limit=column(lambda m: m.amplifier.max_current_rate),
+            continuous_current=column(lambda m: m.continuous_current),
+            max_motor_speed=column(lambda m: m.max_motor_speed),
+        )
+
+    def names(self) -> tuple[str, ...]:
+        """The field names, in order (for packing them into a CasADi parameter vector)."""
+        return tuple(f.name for f in fields(self))
+
+
+def motor_current(params: MotorParameters, joint_torque):
+    """I = Γ_m / K = Γ / (N·η·K) [A] (eqs. 3b, 4, 7b); Γ [N·m] is the full joint torque of eq. (5)."""
+    return joint_torque / (params.gear_ratio * params.gear_efficiency * params.torque_constant)
+
+
+def motor_current_rate(params: MotorParameters, joint_torque_rate):
+    """dI/dt [A/s] from the time derivative of the joint torque dΓ/dt [N·m/s]."""
+    return motor_current(params, joint_torque_rate)
+
+
+def motor_speed(params: MotorParameters, joint_velocity):
+    """q̇_m = N·q̇ [rad/s] (eq. 3a)."""
+    return params.gear_ratio * joint_velocity
+
+
+def motor_voltage(params: MotorParameters, current, current_rate, joint_velocity):
+    """U = L·dI/dt + R·I + K·N·q̇ [V] (eqs. 7a, 11), with K the back-EMF constant [V·s/rad]."""
+    return (
+        params.inductance * current_rate
+        + params.resistance * current
+        + params.torque_constant * motor_speed(params, joint_velocity)
+    )

@@ -1,0 +1,299 @@
+"""The spline NLP of section III: built once, solved for many tasks.
+
+Decision variables: the transfer time T_f [s] and the free control points of every joint's
+spline (eq. 15). Parameters: start and goal configurations, the weight μ of eq. (12), and the
+motors' electrical data and limits (for motor-sizing studies without rebuilding).
+
+With knots t_k = T·s_k the spline is q(t) = p(t/T), where p is linear in the control points and
+does not depend on T, so q⁽ᵏ⁾ at the grid is a constant matrix times the control points divided by
+T^k: the NLP evaluates the splines exactly, and only the dynamics are nonlinear.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .constraints import DEFAULT_CONSTRAINTS, Constraint, Samples
+from .motors import MotorParameters, motor_current, motor_current_rate, motor_voltage
+from .robot import Robot
+from .splines import Spline
+
+#: The motor fields that are NLP parameters (the gear ratio and rotor inertia are part of the
+#: mechanical model and fixed when the problem is built).
+PARAMETER_FIELDS = (
+    "torque_constant",
+    "resistance",
+    "inductance",
+    "gear_efficiency",
+    "current_limit",
+    "voltage_limit",
+    "current_rate_limit",
+    "continuous_current",
+    "max_motor_speed",
+)
+
+
+def time_grid(knot_fractions: np.ndarray, intervals_per_segment: int) -> tuple[np.ndarray, np.ndarray]:
+    """Grid points τ in normalised time [0, 1] and their quadrature weights.
+
+    Each segment is cut into ``intervals_per_segment`` equal intervals (an even number); the
+    weights are composite Simpson's rule on each segment, exact for cubics between knots and
+    summing to 1. Equal spacing leaves no wide gap where a peak of current or voltage could hide
+    from the optimiser.
+    """
+    m = int(intervals_per_segment)
+    if m < 2 or m % 2:
+        raise ValueError(f"intervals_per_segment must be an even number >= 2, got {m}")
+    simpson = np.ones(m + 1)
+    simpson[1:-1:2], simpson[2:-1:2] = 4.0, 2.0
+    simpson /= 3.0 * m
+    taus, weights = [0.0], [0.0]
+    for a, b in zip(knot_fractions[:-1], knot_fractions[1:]):
+        h = b - a
+        taus.extend(a + h * np.arange(1, m + 1) / m)
+        weights[-1] += h * simpson[0]
+        weights.extend(h * simpson[1:])
+    return np.array(taus), np.array(weights)
+
+
+def default_intervals(segments: int, points: int = 64) -> int:
+    """An even number of intervals per segment giving about ``points`` grid points in all."""
+    per_segment = int(np.ceil(points / segments))
+    return max(4, per_segment + per_segment % 2)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One point-to-point move: start and goal configurations [rad or m] and the weight μ of eq. (12)."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    mu: float = 1.0
+
+
+@dataclass
+class RawResult:
+    """What one solver run returned, before the audit."""
+
+    duration: float
+    free_points: np.ndarray
+    cost: float
+    success: bool
+    status: str
+    iterations: int
+    solve_time: float
+    start_index: int = 0
+
+
+@dataclass
+class TrajectoryProblem:
+    """The NLP of eqs. (12)–(15) for one robot, spline family and grid.
+
+    Build it once; :meth:`solve` it for any start, goal, μ and motor data.
+    """
+
+    robot: Robot
+    spline: Spline
+    intervals_per_segment: int = 8
+    extra_points: tuple[float, ...] = ()
+    """Further grid points in normalised time [0, 1], where an audit found a limit exceeded
+    between grid points; they constrain but carry no quadrature weight."""
+    constraints: Sequence[Constraint] = DEFAULT_CONSTRAINTS
+    duration_bounds: tuple[float, float] = (0.01, 60.0)
+    """Bounds on the transfer time T_f [s]."""
+    build_time: float = field(init=False, default=0.0)
+    """Seconds spent building the NLP and its solvers' derivatives."""
+
+    def __post_init__(self):
+        started = time.perf_counter()
+        self.robot.require_motors()
+        tau, weights = time_grid(self.spline.knot_fractions, self.intervals_per_segment)
+        extra = np.setdiff1d(np.asarray(self.extra_points, dtype=float), tau)
+        order = np.argsort(np.concatenate([tau, extra]), kind="stable")
+        self.tau = np.concatenate([tau, extra])[order]
+        self.weights = np.concatenate([weights, np.zeros(len(extra))])[order]
+        self.bases = [self.spline.basis(self.tau, k) for k in range(4)]
+        self._build()
+        self._solvers: dict[str, ca.Function] = {}
+        self.build_time = time.perf_counter() - started
+
+    # -- sizes -----------------------------------------------------------------------------------
+
+    @property
+    def n_points(self) -> int:
+        """Number of grid points where the constraints are imposed."""
+        return len(self.tau)
+
+    @property
+    def n_free(self) -> int:
+        return self.spline.n_free * self.robot.dof
+
+    # -- building --------------------------------------------------------------------------------
+
+    def _electromechanics(self) -> ca.Function:
+        """(q, q̇, q̈, q⃛, K, R, L, η) -> (Γ, I, dI/dt, U) at one time, eqs. (5), (7a), (7b)."""
+        n = self.robot.dof
+        q, qd, qdd, qddd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "qddd"))
+        k, r, ell, eff = (ca.SX.sym(s, n) for s in ("K", "R", "L", "eta"))
+        params = MotorParameters(
+            gear_ratio=ca.DM(self.robot.motor_parameters.gear_ratio),
+            torque_constant=k, resistance=r, inductance=ell, gear_efficiency=eff,
+            current_limit=None, voltage_limit=None, current_rate_limit=None,
+            continuous_current=None, max_motor_speed=None,
+        )
+        tau, tau_rate = self.robot.joint_torque_rate_function(q, qd, qdd, qddd)
+        current = motor_current(params, tau)
+        current_rate = motor_current_rate(params, tau_rate)
+        voltage = motor_voltage(params, current, current_rate, qd)
+        return ca.Function(
+            "electromechanics", [q, qd, qdd, qddd, k, r, ell, eff],
+            [tau, current, current_rate, voltage],
+        )
+
+    def _build(self) -> None:
+        n, n_wp = self.robot.dof, self.spline.n_waypoints
+        duration = ca.MX.sym("T")
+        free = ca.MX.sym("theta", self.spline.n_free * n)
+        start, goal, mu = ca.MX.sym("start", n), ca.MX.sym("goal", n), ca.MX.sym("mu")
+        motor_p = ca.MX.sym("motors", len(PARAMETER_FIELDS) * n)
+        fields_ = {name: motor_p[i * n:(i + 1) * n] for i, name in enumerate(PARAMETER_FIELDS)}
+        motors = MotorParameters(gear_ratio=ca.DM(self.robot.motor_parameters.gear_ratio), **fields_)
+
+        # control points (n_waypoints, n): start, free interior points, goal (eq. 13a)
+        interior = [ca.reshape(free, self.spline.n_free, n)] if self.spline.n_free else []
+        waypoints = ca.vertcat(start.T, *interior, goal.T)
+        assert waypoints.shape == (n_wp, n)
+        q, qd, qdd, qddd = (
+            ca.mtimes(ca.DM(self.bases[k]), waypoints).T / duration**k for k in range(4)
+        )
+        em = self._electromechanics().map(self.n_points, "serial")
+        tau, current, current_rate, voltage = em(
+            q, qd, qdd, qddd,
+            *(ca.repmat(fields_[f], 1, self.n_points)
+              for f in ("torque_constant", "resistance", "inductance", "gear_efficiency")),
+        )
+        samples = Samples(
+            duration=duration, q=q, qd=qd, qdd=qdd, qddd=qddd, torque=tau, current=current,
+            current_rate=current_rate, voltage=voltage, weights=self.weights,
+            lower=np.asarray(self.robot.lower), upper=np.asarray(self.robot.upper), motors=motors,
+        )
+
+        # eq. (12): J = μ T + (1 − μ) ∫ Σ (U I / (Ū Ī))² dt
+        power = (voltage * current) / samples.per_joint(motors.voltage_limit * motors.current_limit)
+        energy = duration * ca.sum1(samples.mean(power * power))
+        cost = mu * duration + (1 - mu) * energy
+
+        g, lbg, ubg, self.constraint_rows = [], [], [], []
+        offset = 0
+        for c in self.constraints:
+            ratio = c.ratio(samples)
+            joints = np.flatnonzero(c.applies_to(samples))
+            for j in joints:
+                row = ratio[int(j), :].T
+                g.append(row)
+                lbg.append(np.full(row.shape[0], c.lower))
+                ubg.append(np.full(row.shape[0], c.upper))
+                self.constraint_rows.append((c.name, int(j), offset, offset + row.shape[0]))
+                offset += row.shape[0]
+
+        self._x = ca.vertcat(duration, free)
+        self._p = ca.vertcat(start, goal, mu, motor_p)
+        self._nlp = {"x": self._x, "p": self._p, "f": cost, "g": ca.vertcat(*g)}
+        self._lbg = np.concatenate(lbg)
+        self._ubg = np.concatenate(ubg)
+        self._energy = ca.Function("energy", [self._x, self._p], [energy])
+
+    # -- solving ---------------------------------------------------------------------------------
+
+    def solver(self, method: str = "ipopt") -> ca.Function:
+        """The CasADi solver for this NLP (built on first use, then kept)."""
+        if method not in self._solvers:
+            expand = self.robot.dof <= 3
+            if method == "ipopt":
+                options = {
+                    "expand": expand,
+                    "print_time": False,
+                    "ipopt": {
+                        "print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 1000,
+                        "acceptable_tol": 1e-6, "mu_strategy": "adaptive",
+                    },
+                }
+            elif method == "sqp":
+                options = {
+                    "expand": expand, "print_time": False, "print_header": False,
+                    "print_iteration": False, "print_status": False, "max_iter": 200,
+                    "qpsol": "qrqp",
+                    "qpsol_options": {"print_iter": False, "print_header": False,
+                                      "print_info": False, "error_on_fail": False},
+                    "error_on_fail": False,
+                }
+                method = "sqp"
+            else:
+                raise ValueError(f"unknown solver {method!r}; use 'ipopt' or 'sqp'")
+            started = time.perf_counter()
+            plugin = "ipopt" if method == "ipopt" else "sqpmethod"
+            self._solvers[method] = ca.nlpsol(f"emtraj_{method}", plugin, self._nlp, options)
+            self.build_time += time.perf_counter() - started
+        return self._solvers[method]
+
+    def _bounds(self, backoff: dict[tuple[str, int], float]) -> dict[str, np.ndarray]:
+        lbg, ubg = self._lbg.copy(), self._ubg.copy()
+        for name, joint, first, last in self.constraint_rows:
+            factor = backoff.get((name, joint), 1.0)
+            lbg[first:last] *= factor
+            ubg[first:last] *= factor
+        return {"lbg": lbg, "ubg": ubg}
+
+    def parameters(self, task: Task, motors: MotorParameters | None = None) -> np.ndarray:
+        motors = motors or self.robot.motor_parameters
+        return np.concatenate(
+            [np.asarray(task.start, float), np.asarray(task.goal, float), [float(task.mu)]]
+            + [np.asarray(getattr(motors, f), float) for f in PARAMETER_FIELDS]
+        )
+
+    def solve(
+        self,
+        task: Task,
+        initial_duration: float,
+        initial_free_points: np.ndarray,
+        *,
+        method: str = "ipopt",
+        motors: MotorParameters | None = None,
+        start_index: int = 0,
+        backoff: dict[tuple[str, int], float] | None = None,
+    ) -> RawResult:
+        """Run the solver once from one starting guess.
+
+        ``backoff`` maps (constraint name, joint index) to a factor <= 1 that tightens that
+        constraint's bounds on the grid, after an audit found it exceeded between grid points.
+        """
+        solver = self.solver(method)
+        x0 = np.concatenate([[initial_duration], np.asarray(initial_free_points, float).ravel(order="F")])
+        lbx = np.full(x0.shape, -np.inf)
+        ubx = np.full(x0.shape, np.inf)
+        lbx[0], ubx[0] = self.duration_bounds
+        n_free = self.spline.n_free
+        for j in range(self.robot.dof):  # free control points inside the joint stops (eq. 14a)
+            lbx[1 + j * n_free:1 + (j + 1) * n_free] = self.robot.lower[j]
+            ubx[1 + j * n_free:1 + (j + 1) * n_free] = self.robot.upper[j]
+        started = time.perf_counter()
+        out = solver(x0=x0, p=self.parameters(task, motors), lbx=lbx, ubx=ubx,
+                     **self._bounds(backoff or {}))
+        elapsed = time.perf_counter() - started
+        stats = solver.stats()
+        x = np.asarray(out["x"]).ravel()
+        return RawResult(
+            duration=float(x[0]),
+            free_points=x[1:].reshape((n_free, self.robot.dof), order="F"),
+            cost=float(out["f"]),
+            success=bool(stats.get("success", False)),
+            status=str(stats.get("return_status", "")),
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time=elapsed,
+            start_index=start_index,
+        )
