@@ -18,6 +18,7 @@ from .errors import (
     TaskError,
     UnsupportedJointError,
 )
+from .export import load_solution
 from .motors import Amplifier, Motor, MotorParameters, MotorTable, load_motor_table
 from .problem import Task, TrajectoryProblem
 from .robot import Robot, load_robot
@@ -54,6 +55,7 @@ __all__ = [
     "TrajectorySamples",
     "UnsupportedJointError",
     "load_motor_table",
+    "load_solution",
     "load_robot",
     "make_spline",
     "plan",

@@ -224,15 +224,16 @@ class TrajectoryProblem:
                     },
                 }
             elif method == "sqp":
+                # CasADi's sqpmethod with exact Hessians, clipped to positive definite, and
+                # DAQP (a dense active-set QP solver) on the small dense QPs: the paper's method
+                # family (sec. III), and on the SCARA several times faster than IPOPT.
                 options = {
                     "expand": expand, "print_time": False, "print_header": False,
-                    "print_iteration": False, "print_status": False, "max_iter": 200,
-                    "qpsol": "qrqp",
-                    "qpsol_options": {"print_iter": False, "print_header": False,
-                                      "print_info": False, "error_on_fail": False},
+                    "print_iteration": False, "print_status": False, "max_iter": 500,
+                    "convexify_strategy": "eigen-clip",
+                    "qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
                     "error_on_fail": False,
                 }
-                method = "sqp"
             else:
                 raise ValueError(f"unknown solver {method!r}; use 'ipopt' or 'sqp'")
             started = time.perf_counter()

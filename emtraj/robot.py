@@ -6,7 +6,8 @@ A robot source is one of
   ``[robot] urdf = "..."`` names the URDF, e.g. ``"example-robot-data:ur5"``);
 - a path to a ``.urdf`` file, with the motor table given by ``motors=`` or none at all;
 - ``example-robot-data:NAME``, a URDF shipped by the example-robot-data package
-  (``ur5`` finds ``ur5.urdf`` or ``ur5_robot.urdf`` among the package's files).
+  (``ur5`` finds ``ur5.urdf`` or ``ur5_robot.urdf`` among the package's files);
+- the name of a robot folder shipped with emtraj (``scara_irccyn``, ``ur5``, ``panda``).
 
 Pinocchio is the one source of kinematics and dynamics. yourdfpy reads the URDF first to report
 malformed tags with messages a user can act on; the ``<transmission>`` tags (which yourdfpy does not
@@ -57,6 +58,7 @@ _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 _CONTINUOUS = {"JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
                "JointModelRevoluteUnboundedUnaligned"}
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,6 +185,8 @@ def load_robot(
     :class:`~emtraj.motors.MotorTable`. Without a motor table the robot can be inspected and its
     dynamics evaluated, but not planned for under electro-mechanical limits.
     """
+    if not friction_smoothing > 0:
+        raise ValueError(f"friction smoothing ε must be > 0 rad/s, got {friction_smoothing}")
     source_text = os.fspath(source)
     urdf_path, folder_table = _resolve_source(source_text)
     if motors is None:
@@ -286,12 +290,24 @@ def _resolve_source(source: str) -> tuple[Path, MotorTable | None]:
         raise RobotDescriptionError(
             f"{path}: no robot.urdf, and {motors_file} has no [robot] urdf = \"...\" naming one"
         )
+    if not path.exists() and shipped_robot(source) is not None:
+        return _resolve_source(str(shipped_robot(source)))
     if not path.exists():
         raise RobotDescriptionError(
             f"{source}: no such file or folder; give a robot folder, a .urdf file or "
             f"{ERD_PREFIX}NAME"
         )
     return path.resolve(), None
+
+
+def shipped_robot(name: str) -> Path | None:
+    """The folder of a robot shipped with emtraj (``robots/NAME``), or None."""
+    import importlib.resources
+
+    if not name.isidentifier():
+        return None
+    folder = importlib.resources.files("emtraj.robots") / name
+    return Path(str(folder)) if folder.is_dir() else None
 
 
 def _resolve_erd(name: str) -> Path:
@@ -339,12 +355,35 @@ def _validate_with_yourdfpy(path: Path) -> None:
     finally:
         logger.setLevel(level)
     links = {link.name for link in urdf.robot.links}
+    for link in urdf.robot.links:
+        mass = link.inertial.mass if link.inertial is not None else None
+        if mass is not None and not mass >= 0:
+            raise RobotDescriptionError(
+                f"{path}: link '{link.name}': <inertial><mass value='{mass}'>, expected >= 0 kg"
+            )
+    for kind, names in (("link", [x.name for x in urdf.robot.links]),
+                        ("joint", [x.name for x in urdf.robot.joints])):
+        for name in names:
+            if names.count(name) > 1:
+                raise RobotDescriptionError(f"{path}: two <{kind}>s are named '{name}'")
     for joint in urdf.robot.joints:
+        if joint.type not in _URDF_JOINT_TYPES:
+            raise RobotDescriptionError(
+                f"{path}: joint '{joint.name}': type '{joint.type}' is not a URDF joint type; "
+                f"expected one of {', '.join(_URDF_JOINT_TYPES)}"
+            )
         for role, link in (("parent", joint.parent), ("child", joint.child)):
             if link not in links:
                 raise RobotDescriptionError(
                     f"{path}: joint '{joint.name}': <{role} link='{link}'> names no <link>"
                 )
+        if joint.type in ("revolute", "continuous", "prismatic") and joint.axis is not None and (
+            not np.linalg.norm(joint.axis) > 0
+        ):
+            raise RobotDescriptionError(
+                f"{path}: joint '{joint.name}': <axis xyz> gives no direction to move in; "
+                "expected three numbers, not all zero"
+            )
         if joint.type in ("revolute", "prismatic") and joint.limit is None:
             raise RobotDescriptionError(
                 f"{path}: joint '{joint.name}': a {joint.type} joint needs "
@@ -354,24 +393,34 @@ def _validate_with_yourdfpy(path: Path) -> None:
 
 @contextlib.contextmanager
 def _quiet_stderr():
-    """Silence what urdfdom's C++ prints on stderr while Pinocchio parses (we raise our own)."""
+    """Silence what urdfdom's C++ prints on stderr while Pinocchio parses (we raise our own).
+
+    Yields a list that holds, once the block exits, the text that was silenced."""
     sys.stderr.flush()
     saved = os.dup(2)
+    silenced: list[str] = []
     with tempfile.TemporaryFile() as sink:
         os.dup2(sink.fileno(), 2)
         try:
-            yield
+            yield silenced
         finally:
             os.dup2(saved, 2)
             os.close(saved)
+            sink.seek(0)
+            silenced.append(sink.read().decode(errors="replace"))
 
 
 def _build_model(path: Path) -> pin.Model:
+    silenced: list[str] = []
     try:
-        with _quiet_stderr():
+        with _quiet_stderr() as silenced:
             return pin.buildModelFromUrdf(str(path))
     except (ValueError, RuntimeError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        # urdfdom's first "Error:" line says what is wrong (and names the joint); Pinocchio's
+        # exception only says the file is not a valid URDF.
+        said = [line.removeprefix("Error:").strip() for line in "".join(silenced).splitlines()
+                if line.startswith("Error:")]
+        first = said[0] if said else (str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
         raise RobotDescriptionError(f"{path}: Pinocchio cannot build a model ({first})") from None
 
 

@@ -274,6 +274,11 @@ class Spline(abc.ABC):
         self.control_point_matrix[list(self._extra_knots())] = self.extra_point_matrix
 
     # ----------------------------------------------------------------------------- structure
+    @classmethod
+    def default_knot_fractions(cls, segments: int) -> np.ndarray:
+        """Knot fractions used when none are given: uniform."""
+        return np.linspace(0.0, 1.0, segments + 1)
+
     @abc.abstractmethod
     def _extra_knots(self) -> tuple[int, ...]:
         """Indices of the knots whose values are unknowns rather than waypoints."""
@@ -281,7 +286,7 @@ class Spline(abc.ABC):
     def _check_fractions(self, knot_fractions) -> np.ndarray:
         nseg = self.segments
         if knot_fractions is None:
-            return np.linspace(0.0, 1.0, nseg + 1)
+            return self.default_knot_fractions(nseg)
         s = np.array(knot_fractions, dtype=float)
         what = f"{self.kind} spline with {nseg} segments: knot_fractions {s.tolist()}"
         if s.shape != (nseg + 1,):
@@ -550,11 +555,24 @@ class CubicSpline(Spline):
     Two extra control points at ``t_1`` and ``t_{l-1}`` have values solved from the four end
     conditions. Waypoints: ``theta_0`` at ``t_0``, ``l - 3`` free waypoints at ``t_2 ... t_{l-2}``,
     ``theta_l`` at ``t_l``.
+
+    By default the knots are Lin, Chang & Luh's: the waypoints equally spaced, and each extra
+    knot in the middle of the first or last interval between them (so the end segments are half
+    as long). On the paper's SCARA this is 3 % faster at l = 6 than uniform knots.
     """
 
     kind = "cubic"
     degree = 3
     min_segments = 3
+
+    @classmethod
+    def default_knot_fractions(cls, segments: int) -> np.ndarray:
+        """Lin, Chang & Luh's knots: uniform waypoints, extra knots at the end midpoints."""
+        if segments <= 3:
+            return np.linspace(0.0, 1.0, segments + 1)
+        intervals = segments - 2  # between the waypoints t_0, t_2, ..., t_{l-2}, t_l
+        knots = [0.0, 0.5, *range(1, intervals), intervals - 0.5, float(intervals)]
+        return np.array(knots, dtype=float) / intervals
 
     def _extra_knots(self) -> tuple[int, ...]:
         return (1, self.segments - 1)

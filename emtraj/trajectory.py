@@ -155,3 +155,26 @@ class Solution:
         else:
             t[-1] = self.duration
         return self.evaluate(t)
+
+    def to_csv(self, path, rate_hz: float = 200.0):
+        """Write :meth:`sample` at ``rate_hz`` [Hz] as CSV; see :func:`emtraj.export.write_csv`."""
+        from .export import write_csv
+
+        return write_csv(self, path, rate_hz)
+
+    def to_json(self, path):
+        """Save the plan as JSON; see :func:`emtraj.export.write_json` and ``load_solution``."""
+        from .export import write_json
+
+        return write_json(self, path)
+
+    def plot(self, path=None, kind: str = "solution"):
+        """A matplotlib Figure: ``"solution"`` (position, velocity, current and voltage of every
+        joint against their limits, as the paper's Figs. 5–8) or ``"binding"`` (the ratio to
+        every limit over time); saved to ``path`` (.png, .svg, ...) when given."""
+        from .plots import plot_binding, plot_solution
+
+        plotters = {"solution": plot_solution, "binding": plot_binding}
+        if kind not in plotters:
+            raise ValueError(f"unknown plot kind {kind!r}; expected 'solution' or 'binding'")
+        return plotters[kind](self, path)

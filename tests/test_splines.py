@@ -164,13 +164,28 @@ def test_condition_numbers_are_modest_up_to_16_segments():
     """The measured values quoted in the module docstring (uniform knots)."""
     for kind, bound in (("quintic", 5e2), ("cubic", 5e1)):
         for segments in range(KINDS[kind].min_segments, 17):
-            cond = make_spline(kind, segments).condition_number
+            uniform = np.linspace(0.0, 1.0, segments + 1)
+            cond = make_spline(kind, segments, uniform).condition_number
             assert cond < bound, f"{kind} l={segments}: condition number {cond:.3g}"
+            # The cubic's default (Lin-Chang-Luh) knots halve the end segments: 60 at most.
+            cond = make_spline(kind, segments).condition_number
+            assert cond < 2 * bound, f"{kind} l={segments} default knots: {cond:.3g}"
     for kind, bound in (("quintic", 1e5), ("cubic", 1e3)):
         for segments in (5, 12, 16):
             case = f"{kind} l={segments} random knots"
             spline = KINDS[kind](segments, random_fractions(rng_for(case), segments))
             assert spline.condition_number < bound, f"{case}: {spline.condition_number:.3g}"
+
+
+def test_cubic_default_knots_are_lin_chang_luh():
+    """Waypoints equally spaced; the extra knots halve the first and last intervals."""
+    spline = make_spline("cubic", 6)
+    np.testing.assert_allclose(spline.waypoint_fractions, [0, 0.25, 0.5, 0.75, 1], atol=1e-15)
+    np.testing.assert_allclose(
+        spline.knot_fractions, [0, 0.125, 0.25, 0.5, 0.75, 0.875, 1], atol=1e-15
+    )
+    np.testing.assert_allclose(make_spline("cubic", 3).knot_fractions, [0, 1 / 3, 2 / 3, 1])
+    np.testing.assert_allclose(make_spline("quintic", 4).knot_fractions, [0, 0.25, 0.5, 0.75, 1])
 
 
 def test_quintic_control_points_are_the_waypoints_and_linearity():

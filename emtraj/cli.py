@@ -1,0 +1,310 @@
+"""The ``emtraj`` command line: ``check``, ``plan`` and ``reproduce``.
+
+Exit status: 0 on success; 2 for bad usage or bad input (the message names the file, joint and
+field); 1 when no feasible trajectory was found. No traceback unless ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+
+from .errors import EmtrajError, TaskError
+
+EXAMPLES = {
+    "check": "example:\n  emtraj check robots/scara_irccyn\n  emtraj check example-robot-data:ur5",
+    "plan": (
+        "examples:\n"
+        "  emtraj plan robots/scara_irccyn --task 1 --mu 0.6 --plot scara_task1.png\n"
+        "  emtraj plan robots/scara_irccyn --start 0,-45deg --goal 120deg,45deg --mu 1 \\\n"
+        "      --spline cubic --segments 6 --csv move.csv --json move.json --rate 1000\n"
+        "joint values are comma separated, in radians (or metres) or with a 'deg' suffix"
+    ),
+    "reproduce": (
+        "example:\n  emtraj reproduce --markdown reproduction.md\n"
+        "plans the 18 cases of the paper's Tables 3 and 4 on the shipped SCARA"
+    ),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but bad usage is one line on stderr and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's signature
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="emtraj",
+        description="Optimal point-to-point robot trajectories under electro-mechanical limits.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def command(name: str, help_text: str) -> argparse.ArgumentParser:
+        sub = commands.add_parser(
+            name, help=help_text, description=help_text, epilog=EXAMPLES[name],
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        sub.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+        sub.add_argument("--quiet", action="store_true", help="no progress on stderr")
+        return sub
+
+    check = command("check", "load a robot, validate its URDF and motor table, print its limits")
+    check.add_argument("robot", help="robot folder, URDF path or example-robot-data:NAME")
+    check.add_argument("--motors", help="motor table (TOML) to use instead of the folder's")
+
+    plan = command("plan", "plan an optimal point-to-point trajectory")
+    plan.add_argument("robot", help="robot folder, URDF path or example-robot-data:NAME")
+    plan.add_argument("--motors", help="motor table (TOML) to use instead of the folder's")
+    plan.add_argument("--task", type=int, choices=(1, 2, 3),
+                      help="the start and goal of Table 2's task (the paper's 2-joint SCARA)")
+    plan.add_argument("--start", help="start configuration, e.g. 0,-45deg")
+    plan.add_argument("--goal", help="goal configuration, e.g. 120deg,45deg")
+    plan.add_argument("--mu", type=float, default=1.0,
+                      help="weight of the transfer time in eq. (12), in [0, 1] (default 1)")
+    plan.add_argument("--spline", default="quintic",
+                      help="quintic (default) or cubic (Lin, Chang & Luh)")
+    plan.add_argument("--segments", type=int,
+                      help="number of spline segments (default: search a small range)")
+    plan.add_argument("--solver", default="ipopt", choices=("ipopt", "sqp"),
+                      help="IPOPT (default) or CasADi's sqpmethod")
+    plan.add_argument("--max-duration", type=float, default=60.0,
+                      help="upper bound on the transfer time [s] (default 60)")
+    plan.add_argument("--csv", help="write samples at --rate to this CSV file")
+    plan.add_argument("--json", help="write the solution (knots, control points, audit) here")
+    plan.add_argument("--plot", help="write the trajectory plot here (.png or .svg)")
+    plan.add_argument("--binding-plot", help="write the plot of ratios to every limit here")
+    plan.add_argument("--rate", type=float, default=200.0,
+                      help="controller rate of the CSV samples [Hz] (default 200)")
+    plan.add_argument("--summary-json", action="store_true",
+                      help="print one JSON object on stdout instead of the human summary")
+
+    reproduce = command("reproduce", "reproduce the paper's Tables 3 and 4")
+    reproduce.add_argument("--markdown", help="also write the table as Markdown to this file")
+    reproduce.add_argument("--no-reference", action="store_true",
+                           help="skip the fine-mesh reference solutions (faster)")
+    reproduce.add_argument("--spline", choices=("cubic", "quintic"), help="only this spline")
+    reproduce.add_argument("--task", type=int, choices=(1, 2, 3), help="only this task")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``emtraj`` console script."""
+    args = _parser().parse_args(argv)
+    try:
+        return {"check": _check, "plan": _plan, "reproduce": _reproduce}[args.command](args)
+    except EmtrajError as exc:
+        if args.debug:
+            raise
+        print(f"emtraj: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("emtraj: interrupted", file=sys.stderr)
+        return 130
+
+
+def _progress(args) -> callable:
+    """Progress lines on stderr, only when it is a terminal and --quiet is not given."""
+    if args.quiet or not sys.stderr.isatty():
+        return None
+    return lambda message: print(f"  … {message}", file=sys.stderr, flush=True)
+
+
+# -- check ----------------------------------------------------------------------------------------
+
+
+def _check(args) -> int:
+    from .robot import load_robot
+
+    robot = load_robot(args.robot, motors=args.motors)
+    print(f"{robot.name}: {robot.dof} joints, URDF {robot.urdf_path}")
+    print(f"motor table: {robot.motors.source if robot.motors else 'none'}")
+    header = (f"{'joint':<22}{'kind':<11}{'lower':>9}{'upper':>9}{'v_max':>9}{'effort':>9}"
+              f"{'F_c':>7}{'F_v':>7}")
+    print("\nlimits (rad, rad/s, N·m from the URDF; friction at the joint)")
+    print(header)
+    for j, name in enumerate(robot.joint_names):
+        print(f"{name:<22}{robot.joint_kinds[j]:<11}{robot.lower[j]:>9.4g}{robot.upper[j]:>9.4g}"
+              f"{robot.velocity_limit[j]:>9.4g}{robot.effort_limit[j]:>9.4g}"
+              f"{robot.coulomb_friction[j]:>7.3g}{robot.viscous_friction[j]:>7.3g}")
+    if robot.motors is None:
+        print("\nno motor table: the robot can be inspected but not planned for")
+        return 0
+    print("\nmotors (N, J_m kg·m², R Ω, L H, K N·m/A, currents A, speed rad/s at the motor)")
+    print(f"{'joint':<22}{'N':>7}{'J_m':>10}{'R':>8}{'L':>9}{'K':>8}{'I_p':>8}{'I_c':>8}"
+          f"{'speed':>8}")
+    for m in robot.motors.motors:
+        print(f"{m.joint:<22}{m.gear_ratio:>7.4g}{m.rotor_inertia:>10.3g}{m.resistance:>8.4g}"
+              f"{m.inductance:>9.3g}{m.torque_constant:>8.4g}{m.peak_current:>8.4g}"
+              f"{m.continuous_current:>8.4g}{m.max_motor_speed:>8.4g}")
+    print("\namplifiers (A, V, A/s) and what the joint gets (N·m, rad/s)")
+    print(f"{'joint':<22}{'I_A':>8}{'U_A':>8}{'U_nom':>8}{'dI_A':>9}{'I_bar':>8}{'U_bar':>8}"
+          f"{'cont. τ':>9}{'short τ':>9}{'speed':>8}")
+    for m in robot.motors.motors:
+        a = m.amplifier
+        print(f"{m.joint:<22}{a.max_current:>8.4g}{a.max_voltage:>8.4g}{a.nominal_voltage:>8.4g}"
+              f"{a.max_current_rate:>9.3g}{m.current_limit:>8.4g}{m.voltage_limit:>8.4g}"
+              f"{m.continuous_joint_torque:>9.4g}{m.peak_joint_torque:>9.4g}"
+              f"{m.joint_speed_limit:>8.4g}")
+    return 0
+
+
+# -- plan -----------------------------------------------------------------------------------------
+
+
+def parse_joint_values(text: str, what: str, dof: int, names: Sequence[str]) -> list[float]:
+    """'0,-45deg' -> [0.0, -0.785…]: radians or metres, or degrees with a 'deg' suffix."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != dof:
+        raise TaskError(
+            f"--{what} has {len(parts)} values but the robot has {dof} joints "
+            f"({', '.join(names)}); give them comma separated, e.g. --{what} "
+            + ",".join(["0"] * dof)
+        )
+    values = []
+    for name, part in zip(names, parts):
+        degrees = part.lower().endswith("deg")
+        number = part[:-3] if degrees else part
+        try:
+            value = float(number)
+        except ValueError:
+            raise TaskError(
+                f"--{what}: '{part}' for joint '{name}' is not a number (radians, or degrees "
+                "with a 'deg' suffix)"
+            ) from None
+        if not math.isfinite(value):
+            raise TaskError(f"--{what}: '{part}' for joint '{name}' is not a finite number")
+        values.append(math.radians(value) if degrees else value)
+    return values
+
+
+def _writable(path: str, option: str) -> None:
+    """Fail before planning when an output file cannot be written."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise TaskError(f"{option} {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise TaskError(f"{option} {path}: the folder {folder} is not writable")
+    if os.path.isdir(path):
+        raise TaskError(f"{option} {path}: is a folder, expected a file name")
+
+
+def _plan(args) -> int:
+    from .paper import TASKS
+    from .robot import load_robot
+    from .solve import Planner
+
+    for option in ("csv", "json", "plot", "binding_plot"):
+        if getattr(args, option):
+            _writable(getattr(args, option), "--" + option.replace("_", "-"))
+    if args.plot and not args.plot.lower().endswith((".png", ".svg")):
+        raise TaskError(f"--plot {args.plot}: expected a .png or .svg file name")
+    if not 0.0 <= args.mu <= 1.0:
+        raise TaskError(f"--mu {args.mu}: μ must be in [0, 1] (eq. 12)")
+    if not args.rate > 0:
+        raise TaskError(f"--rate {args.rate}: expected a positive rate in Hz")
+    robot = load_robot(args.robot, motors=args.motors)
+    if args.task is not None:
+        if args.start or args.goal:
+            raise TaskError("give either --task or --start and --goal, not both")
+        if robot.dof != 2:
+            raise TaskError(f"--task is one of the paper's 2-joint SCARA tasks; {robot.name} "
+                            f"has {robot.dof} joints: give --start and --goal")
+        start, goal = TASKS[args.task]
+    elif args.start is None or args.goal is None:
+        raise TaskError("give --start and --goal (or --task N for the paper's SCARA)")
+    else:
+        start = parse_joint_values(args.start, "start", robot.dof, robot.joint_names)
+        goal = parse_joint_values(args.goal, "goal", robot.dof, robot.joint_names)
+
+    planner = Planner(robot, duration_bounds=(0.01, args.max_duration))
+    started = time.perf_counter()
+    solution = planner.plan(
+        start, goal, mu=args.mu, spline=args.spline, segments=args.segments,
+        solver=args.solver, progress=_progress(args),
+    )
+    wall = time.perf_counter() - started
+
+    if args.csv:
+        solution.to_csv(args.csv, rate_hz=args.rate)
+    if args.json:
+        solution.to_json(args.json)
+    if args.plot:
+        solution.plot(args.plot)
+    if args.binding_plot:
+        solution.plot(args.binding_plot, kind="binding")
+
+    worst = solution.audit.worst_by_constraint()
+    if args.summary_json:
+        print(json.dumps({
+            "robot": robot.source,
+            "spline": solution.spline_kind,
+            "segments": solution.segments,
+            "mu": solution.mu,
+            "duration_s": solution.duration,
+            "cost": solution.cost,
+            "energy": solution.energy,
+            "solve_s": solution.stats.solve_time,
+            "build_s": solution.stats.build_time,
+            "wall_s": wall,
+            "feasible": solution.feasible,
+            "worst_ratio": {name: {"ratio": c.ratio, "joint": c.joint, "time_s": c.time}
+                            for name, c in worst.items()},
+            "files": {k: getattr(args, k) for k in ("csv", "json", "plot", "binding_plot")
+                      if getattr(args, k)},
+        }))
+        return 0
+    print(f"{robot.name}: {solution.spline_kind} spline, {solution.segments} segments, "
+          f"μ = {solution.mu:g}")
+    print(f"  transfer time T_f = {solution.duration:.4f} s, cost J = {solution.cost:.4f} s "
+          f"(energy term {solution.energy:.4f} s)")
+    print(f"  solve {solution.stats.solve_time:.2f} s, build {solution.stats.build_time:.2f} s, "
+          f"{solution.stats.starts} starts, {solution.stats.grid_points}-point grid, "
+          f"audit on {solution.audit.n_points} points: "
+          + ("feasible" if solution.feasible else "INFEASIBLE"))
+    print("  worst ratio to each limit:")
+    for name, c in worst.items():
+        when = "over the move" if c.over_the_move else f"at t = {c.time:.3f} s"
+        print(f"    {name:<13} (eq. {c.equation}) {c.ratio:7.4f}  joint {c.joint}, {when}")
+    for option in ("csv", "json", "plot", "binding_plot"):
+        if getattr(args, option):
+            print(f"  wrote {getattr(args, option)}")
+    return 0
+
+
+# -- reproduce ------------------------------------------------------------------------------------
+
+
+def _reproduce(args) -> int:
+    from .paper import RESULTS, markdown_table, reproduce
+
+    if args.markdown:
+        _writable(args.markdown, "--markdown")
+    cases = [k for k in RESULTS
+             if (args.spline is None or k[0] == args.spline)
+             and (args.task is None or k[1] == args.task)]
+    rows = reproduce(cases, reference=not args.no_reference, progress=_progress(args))
+    table = markdown_table(rows)
+    print(table)
+    solve_times = sorted(r.solve_time for r in rows)
+    median = solve_times[len(solve_times) // 2]
+    beaten = sum(r.cost <= r.paper.cost + 5e-4 for r in rows)
+    print(f"\n{beaten} of {len(rows)} cases with J at most the paper's; median solve time "
+          f"{median:.2f} s per case; build time {sum(r.build_time for r in rows):.2f} s in all")
+    if args.markdown:
+        from .export import atomic_write_text
+
+        atomic_write_text(args.markdown, table + "\n")
+        print(f"wrote {args.markdown}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,576 @@
+"""Saving a planned trajectory: samples as CSV for a controller, the plan itself as JSON.
+
+The CSV holds the trajectory sampled at a controller rate (the paper's ran at 200 Hz), one row per
+sample, SI units, every float written exactly (``repr``), so that NumPy, pandas or a spreadsheet
+read it without options::
+
+    t,joint1.q,joint1.qd,joint1.qdd,joint1.torque,joint1.current,joint1.voltage,joint2.q,...
+
+The JSON holds the plan as the paper stores it (sec. V): spline kind, knot fractions, waypoints and
+transfer time, with everything needed to trust and re-evaluate it later: the robot it was made for
+(source and SHA-256 fingerprint of URDF and motor table), the limits used, the solver statistics,
+the dense audit and the metadata. :func:`load_solution` rebuilds a :class:`~emtraj.Solution` that
+evaluates to exactly the same numbers, bit for bit.
+
+Every file is written atomically: into a temporary file in the target's folder, then renamed over
+the target, so that an interrupted run leaves either the old file or the new one, never half of
+one. Failures raise :class:`~emtraj.errors.SolutionFileError` naming the file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import io
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any
+
+import numpy as np
+
+from .errors import EmtrajError, SolutionFileError
+
+if TYPE_CHECKING:
+    from .robot import Robot
+    from .trajectory import Solution
+
+#: The ``format`` entry of a solution file.
+FORMAT_NAME = "emtraj-solution"
+#: The version of the solution file layout written by :func:`write_json`; files of this version
+#: or older are read.
+FORMAT_VERSION = 1
+
+#: The CSV columns of each joint, after the time column ``t``, with their SI units
+#: (revolute / prismatic joint).
+CSV_QUANTITIES: tuple[tuple[str, str, str], ...] = (
+    ("q", "rad", "m"),
+    ("qd", "rad/s", "m/s"),
+    ("qdd", "rad/s^2", "m/s^2"),
+    ("torque", "N m", "N"),
+    ("current", "A", "A"),
+    ("voltage", "V", "V"),
+)
+
+
+# -- atomic writing -------------------------------------------------------------------------------
+
+
+def _umask() -> int:
+    """The process umask, read without changing it where the OS tells (Linux), else set back."""
+    with contextlib.suppress(OSError, ValueError):
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(
+    path: str | os.PathLike, write: Callable[[IO], None], *, binary: bool = False
+) -> Path:
+    """Write ``path`` through ``write(file)`` into a temporary file beside it, then rename it over
+    ``path`` (:func:`os.replace`); on any exception the temporary file is removed and ``path`` is
+    left as it was. OS errors raise :class:`SolutionFileError` naming the path and the reason.
+
+    The new file gets the permissions an ordinary ``open(path, "w")`` would give it (or those of
+    the file it replaces).
+    """
+    path = Path(path)
+    try:
+        fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise _write_error(path, exc) from None
+    try:
+        try:
+            mode = path.stat().st_mode & 0o7777
+        except OSError:
+            mode = 0o666 & ~_umask()
+        if binary:
+            file: IO = os.fdopen(fd, "wb")
+        else:
+            file = os.fdopen(fd, "w", encoding="utf-8", newline="")
+        with file:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+        os.chmod(temporary, mode)
+        os.replace(temporary, path)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(temporary)
+        if isinstance(exc, OSError):
+            raise _write_error(path, exc) from None
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically, as :func:`atomic_write`."""
+    return atomic_write(path, lambda file: file.write(text))
+
+
+def _write_error(path: Path, exc: OSError) -> SolutionFileError:
+    reason = exc.strerror or str(exc)
+    if isinstance(exc, FileNotFoundError) and not path.parent.exists():
+        reason += f" (the folder {path.parent} does not exist)"
+    elif isinstance(exc, NotADirectoryError):
+        reason += f" ({path.parent} is not a folder)"
+    return SolutionFileError(f"{path}: cannot write the file: {reason}")
+
+
+# -- CSV ------------------------------------------------------------------------------------------
+
+
+def csv_header(joint_names: Sequence[str]) -> list[str]:
+    """The CSV column names: ``t``, then ``<joint>.<quantity>`` for every joint, in order."""
+    return ["t"] + [f"{joint}.{q}" for joint in joint_names for q, _, _ in CSV_QUANTITIES]
+
+
+def write_csv(solution: Solution, path: str | os.PathLike, rate_hz: float = 200.0) -> Path:
+    """Write the trajectory sampled at ``rate_hz`` [Hz] (:meth:`Solution.sample`) as CSV.
+
+    Columns: ``t`` [s], then for each planned joint in order ``<joint>.q`` [rad or m],
+    ``<joint>.qd`` [rad/s or m/s], ``<joint>.qdd`` [rad/s² or m/s²], ``<joint>.torque`` [N·m or N],
+    ``<joint>.current`` [A], ``<joint>.voltage`` [V]. One header line, no comments, every value
+    written so that it reads back to the same float. Returns the path written.
+    """
+    samples = solution.sample(rate_hz)
+    columns = [samples.t]
+    for j in range(len(solution.robot.joint_names)):
+        columns += [getattr(samples, q)[:, j] for q, _, _ in CSV_QUANTITIES]
+    table = np.column_stack(columns)
+    header = csv_header(solution.robot.joint_names)
+    return atomic_write(path, lambda file: _write_rows(file, header, table))
+
+
+def _write_rows(file: IO[str], header: list[str], table: np.ndarray) -> None:
+    """The CSV text: the header (quoted only where a name needs it), then one line per sample."""
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow(header)
+    file.write(buffer.getvalue())
+    for row in table.tolist():
+        file.write(",".join(map(repr, row)) + "\n")
+
+
+# -- JSON: writing --------------------------------------------------------------------------------
+
+
+def _number(x: Any) -> float | str:
+    """A float for JSON: itself when finite (Python writes it exactly), else "inf"/"-inf"/"nan"."""
+    x = float(x)
+    return x if math.isfinite(x) else repr(x)
+
+
+def _numbers(array: Any) -> list:
+    """An array as nested lists of :func:`_number` (through ``tolist``: exact Python floats)."""
+    values = np.asarray(array, dtype=float).tolist()
+
+    def convert(v):
+        return [convert(u) for u in v] if isinstance(v, list) else _number(v)
+
+    return convert(values)
+
+
+def _jsonable(value: Any, where: str) -> Any:
+    """Metadata made JSON-safe: NumPy scalars and arrays become Python numbers and lists,
+    tuples become lists, non-finite floats "inf"/"-inf"/"nan"."""
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, (float, np.floating)):
+        return _number(value)
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist(), where)
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v, f"{where}.{k}") for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    raise TypeError(f"'{where}' holds a {type(value).__name__}, which cannot be written to JSON")
+
+
+def _per_joint(values: Any, n: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(values, dtype=float), (n,))
+
+
+def solution_to_dict(solution: Solution) -> dict[str, Any]:
+    """The JSON document of a solution (see :func:`write_json`)."""
+    from . import __version__
+
+    robot = solution.robot
+    n = robot.dof
+    motors = solution.motors
+    table = robot.motors
+    return {
+        "format": FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "written_by": f"emtraj {__version__}",
+        "robot": {
+            "name": robot.name,
+            "source": robot.source,
+            "urdf_path": str(robot.urdf_path),
+            "motor_table": table.source if table is not None else None,
+            "fingerprint": robot.fingerprint(),
+            "joint_names": list(robot.joint_names),
+            "joint_kinds": list(robot.joint_kinds),
+            "friction_smoothing": _number(robot.friction_smoothing),
+        },
+        "limits": {
+            "lower": _numbers(robot.lower),
+            "upper": _numbers(robot.upper),
+            "coulomb_friction": _numbers(robot.coulomb_friction),
+            "viscous_friction": _numbers(robot.viscous_friction),
+            "armature": _numbers(_armature(robot)),
+        },
+        "motors": {
+            f.name: _numbers(_per_joint(getattr(motors, f.name), n))
+            for f in dataclasses.fields(motors)
+        },
+        "trajectory": {
+            "spline_kind": solution.spline_kind,
+            "segments": solution.segments,
+            "knot_fractions": _numbers(solution.knot_fractions),
+            "waypoints": _numbers(solution.waypoints),
+            "duration": _number(solution.duration),
+            "cost": _number(solution.cost),
+            "energy": _number(solution.energy),
+            "mu": _number(solution.mu),
+        },
+        "stats": {
+            f.name: _jsonable(getattr(solution.stats, f.name), f"stats.{f.name}")
+            for f in dataclasses.fields(solution.stats)
+        },
+        "audit": {
+            "feasible": bool(solution.audit.feasible),
+            "n_points": int(solution.audit.n_points),
+            "cost": _number(solution.audit.cost),
+            "energy": _number(solution.audit.energy),
+            "checks": [
+                {
+                    "constraint": c.constraint,
+                    "equation": c.equation,
+                    "joint": c.joint,
+                    "ratio": _number(c.ratio),
+                    "time": _number(c.time),
+                    "over_the_move": bool(c.over_the_move),
+                }
+                for c in solution.audit.checks
+            ],
+        },
+        "metadata": _jsonable(dict(solution.metadata), "metadata"),
+    }
+
+
+def _armature(robot: Robot) -> np.ndarray:
+    """J_m·N² [kg·m²] per planned joint, as Pinocchio's model holds it."""
+    model = robot.model
+    return np.array(
+        [model.armature[model.joints[model.getJointId(name)].idx_v] for name in robot.joint_names]
+    )
+
+
+def write_json(solution: Solution, path: str | os.PathLike) -> Path:
+    """Write the plan as JSON (format version :data:`FORMAT_VERSION`); returns the path written.
+
+    The file holds ``format``, ``format_version``, ``written_by``; ``robot`` (name, ``source``,
+    URDF path, motor table, SHA-256 ``fingerprint``, joint names and kinds, friction smoothing ε);
+    ``limits`` (joint ``lower``/``upper`` [rad or m], the friction and reflected inertia the
+    dynamics used); ``motors`` (every :class:`~emtraj.motors.MotorParameters` field, per joint);
+    ``trajectory`` (spline kind, segments, knot fractions, waypoints, ``duration`` T_f [s], ``cost``
+    J [s], ``energy`` [s], ``mu``); ``stats``; ``audit`` (every limit check); ``metadata``.
+    Floats are written exactly; infinite limits as the strings ``"inf"`` and ``"-inf"``.
+    """
+    try:
+        document = solution_to_dict(solution)
+    except TypeError as exc:
+        raise SolutionFileError(f"{Path(path)}: cannot write the solution: {exc}") from None
+    except OSError as exc:  # the robot's URDF or motor table, read for the fingerprint
+        raise SolutionFileError(
+            f"{Path(path)}: cannot fingerprint the robot's files ({exc.filename}: "
+            f"{exc.strerror or exc})"
+        ) from None
+    return atomic_write(path, lambda file: _dump_json(file, document))
+
+
+def _dump_json(file: IO[str], document: dict[str, Any]) -> None:
+    json.dump(document, file, indent=1, allow_nan=False, ensure_ascii=False)
+    file.write("\n")
+
+
+# -- JSON: reading --------------------------------------------------------------------------------
+
+
+class _Reader:
+    """Typed access to the keys of a solution document; errors name the file and the key."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, message: str) -> SolutionFileError:
+        return SolutionFileError(f"{self.path}: {message}")
+
+    def get(self, node: Any, key: str) -> Any:
+        """``node[key]`` for a dotted ``key`` such as ``"trajectory.waypoints"``."""
+        for i, part in enumerate(parts := key.split(".")):
+            if not isinstance(node, dict):
+                where = ".".join(parts[:i]) or "the document"
+                raise self.fail(f"key '{where}' must be an object, got {type(node).__name__}")
+            if part not in node:
+                raise self.fail(f"missing key '{key}'")
+            node = node[part]
+        return node
+
+    def string(self, node: Any, key: str) -> str:
+        value = self.get(node, key)
+        if not isinstance(value, str):
+            raise self.fail(f"key '{key}' must be a string, got {value!r}")
+        return value
+
+    def integer(self, node: Any, key: str) -> int:
+        value = self.get(node, key)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(f"key '{key}' must be an integer, got {value!r}")
+        return value
+
+    def boolean(self, node: Any, key: str) -> bool:
+        value = self.get(node, key)
+        if not isinstance(value, bool):
+            raise self.fail(f"key '{key}' must be true or false, got {value!r}")
+        return value
+
+    def number(self, node: Any, key: str) -> float:
+        return self._float(self.get(node, key), key)
+
+    def _float(self, value: Any, key: str) -> float:
+        if isinstance(value, str) and value in ("inf", "-inf", "nan"):
+            return float(value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(f"key '{key}' must hold numbers, got {value!r}")
+        return float(value)
+
+    def array(self, node: Any, key: str, shape: tuple[int | None, ...]) -> np.ndarray:
+        """A float array of the given shape (None: any length on that axis)."""
+        value = self.get(node, key)
+
+        def convert(v: Any, depth: int) -> Any:
+            if depth < len(shape):
+                if not isinstance(v, list):
+                    raise self.fail(f"key '{key}' must be a {len(shape)}-d array of numbers")
+                return [convert(u, depth + 1) for u in v]
+            return self._float(v, key)
+
+        values = convert(value, 0)
+        array = np.array(values, dtype=float)
+        if array.ndim != len(shape) or any(
+            want is not None and got != want for got, want in zip(array.shape, shape, strict=True)
+        ):
+            expected = " x ".join("any" if s is None else str(s) for s in shape)
+            raise self.fail(f"key '{key}' must have shape ({expected}), got {array.shape}")
+        return array
+
+    def names(self, node: Any, key: str) -> tuple[str, ...]:
+        value = self.get(node, key)
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise self.fail(f"key '{key}' must be a list of strings")
+        return tuple(value)
+
+
+def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Solution:
+    """Read a solution written by :func:`write_json`.
+
+    Without ``robot``, the robot is loaded from the source recorded in the file (a relative path
+    is tried from the current folder, then from the file's folder). The robot's fingerprint (its
+    URDF and motor table files) and joint names must match the file's, else
+    :class:`SolutionFileError` says what differs. The motor data are those of the file (a plan
+    made for other motors, e.g. in a sizing study, is restored as planned), and so is the
+    friction smoothing ε; the reloaded solution evaluates to the saved plan bit for bit.
+    """
+    from .audit import Audit, LimitCheck
+    from .splines import make_spline
+    from .trajectory import Solution, SolverStats
+
+    path = Path(path)
+    read = _Reader(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise read.fail(f"cannot read the solution file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise read.fail(f"not a solution file: not UTF-8 text ({exc.reason})") from None
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise read.fail(
+            f"not a valid JSON solution file (line {exc.lineno}, column {exc.colno}: {exc.msg}); "
+            "it may be truncated"
+        ) from None
+    if not isinstance(document, dict):
+        raise read.fail("not a solution file: expected a JSON object")
+    file_format = read.string(document, "format")
+    if file_format != FORMAT_NAME:
+        raise read.fail(f"key 'format' is {file_format!r}, expected {FORMAT_NAME!r}")
+    version = read.integer(document, "format_version")
+    if not 1 <= version <= FORMAT_VERSION:
+        raise read.fail(
+            f"format version {version} is not one this emtraj reads (1 to {FORMAT_VERSION}); "
+            "it was written by " + str(document.get("written_by", "another program"))
+        )
+
+    names = read.names(document, "robot.joint_names")
+    n = len(names)
+    source = read.string(document, "robot.source")
+    fingerprint = read.string(document, "robot.fingerprint")
+    motor_table = read.get(document, "robot.motor_table")
+    if motor_table is not None and not isinstance(motor_table, str):
+        raise read.fail(f"key 'robot.motor_table' must be a string or null, got {motor_table!r}")
+    epsilon = read.number(document, "robot.friction_smoothing")
+
+    # What the plan is.
+    kind = read.string(document, "trajectory.spline_kind")
+    segments = read.integer(document, "trajectory.segments")
+    fractions = read.array(document, "trajectory.knot_fractions", (segments + 1,))
+    try:
+        spline = make_spline(kind, segments, fractions)
+    except ValueError as exc:
+        raise read.fail(f"key 'trajectory': {exc}") from None
+    waypoints = read.array(document, "trajectory.waypoints", (spline.n_waypoints, n))
+    motors = _read_motors(read, document, n)
+    stats = _read_dataclass(read, document, "stats", SolverStats)
+    checks = read.get(document, "audit.checks")
+    if not isinstance(checks, list):
+        raise read.fail("key 'audit.checks' must be a list")
+    audit = Audit(
+        checks=tuple(
+            LimitCheck(
+                constraint=read.string(c, "constraint"), equation=read.string(c, "equation"),
+                joint=read.string(c, "joint"), ratio=read.number(c, "ratio"),
+                time=read.number(c, "time"), over_the_move=read.boolean(c, "over_the_move"),
+            )
+            for c in (_check_entry(read, c, i) for i, c in enumerate(checks))
+        ),
+        n_points=read.integer(document, "audit.n_points"),
+        cost=read.number(document, "audit.cost"),
+        energy=read.number(document, "audit.energy"),
+    )
+    metadata = read.get(document, "metadata")
+    if not isinstance(metadata, dict):
+        raise read.fail("key 'metadata' must be an object")
+
+    # The robot it was made for.
+    if robot is None:
+        robot = _load_recorded_robot(read, source, motor_table)
+    if tuple(robot.joint_names) != names:
+        raise read.fail(
+            f"the solution is for the joints ({', '.join(names)}), but robot '{robot.source}' "
+            f"has the joints ({', '.join(robot.joint_names)})"
+        )
+    found = robot.fingerprint()
+    if found != fingerprint:
+        raise read.fail(
+            f"the solution was planned for robot '{source}' with fingerprint {fingerprint[:12]}…, "
+            f"but robot '{robot.source}' has fingerprint {found[:12]}…: its URDF "
+            f"({robot.urdf_path}) or motor table "
+            f"({robot.motors.source if robot.motors else 'none'}) differs from the one the plan "
+            "was made with; re-plan, or pass the robot it was planned for"
+        )
+    _check_model(read, document, robot, n)
+    if robot.friction_smoothing != epsilon:
+        robot = robot.with_friction_smoothing(epsilon)
+
+    return Solution(
+        robot=robot, spline_kind=kind, knot_fractions=spline.knot_fractions, waypoints=waypoints,
+        duration=read.number(document, "trajectory.duration"),
+        cost=read.number(document, "trajectory.cost"), mu=read.number(document, "trajectory.mu"),
+        motors=motors, audit=audit, stats=stats,
+        energy=read.number(document, "trajectory.energy"), metadata=metadata,
+    )
+
+
+def _check_entry(read: _Reader, entry: Any, index: int) -> dict:
+    if not isinstance(entry, dict):
+        raise read.fail(f"key 'audit.checks[{index}]' must be an object")
+    missing = [k for k in ("constraint", "equation", "joint", "ratio", "time", "over_the_move")
+               if k not in entry]
+    if missing:
+        raise read.fail(f"missing key 'audit.checks[{index}].{missing[0]}'")
+    return entry
+
+
+def _read_motors(read: _Reader, document: dict, n: int):
+    from .motors import MotorParameters
+
+    return MotorParameters(**{
+        f.name: read.array(document, f"motors.{f.name}", (n,))
+        for f in dataclasses.fields(MotorParameters)
+    })
+
+
+def _read_dataclass(read: _Reader, document: dict, key: str, cls: type) -> Any:
+    node = read.get(document, key)
+    if not isinstance(node, dict):
+        raise read.fail(f"key '{key}' must be an object")
+    values = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in node and f.default is not dataclasses.MISSING:
+            continue
+        full = f"{key}.{f.name}"
+        kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+        if kind == "int":
+            values[f.name] = read.integer(document, full)
+        elif kind == "float":
+            values[f.name] = read.number(document, full)
+        elif kind == "str":
+            values[f.name] = read.string(document, full)
+        else:
+            values[f.name] = read.get(document, full)
+    return cls(**values)
+
+
+def _load_recorded_robot(read: _Reader, source: str, motor_table: str | None) -> Robot:
+    """The robot named by the file, its relative paths tried from here, then from the file."""
+    from .robot import ERD_PREFIX, load_robot
+
+    def locate(name: str) -> str:
+        if name.startswith(ERD_PREFIX) or Path(name).is_absolute() or Path(name).exists():
+            return name
+        beside = read.path.parent / name
+        return str(beside) if beside.exists() else name
+
+    robot_source = locate(source)
+    table = locate(motor_table) if motor_table is not None else None
+    if table is not None and not Path(table).is_file():
+        table = None  # a table given in memory, not as a file: the fingerprint check decides
+    try:
+        return load_robot(robot_source, motors=table)
+    except EmtrajError as exc:
+        raise read.fail(
+            f"cannot load the robot '{source}' the solution was planned for ({exc}); pass "
+            "robot= to load_solution"
+        ) from None
+
+
+def _check_model(read: _Reader, document: dict, robot: Robot, n: int) -> None:
+    """The joint limits and the dynamics the motor table sets must be those of the plan."""
+    current = {
+        "lower": robot.lower, "upper": robot.upper, "coulomb_friction": robot.coulomb_friction,
+        "viscous_friction": robot.viscous_friction, "armature": _armature(robot),
+    }
+    for key, values in current.items():
+        saved = read.array(document, f"limits.{key}", (n,))
+        values = np.asarray(values, dtype=float)
+        if not np.array_equal(saved, values):
+            j = int(np.flatnonzero(saved != values)[0])
+            raise read.fail(
+                f"limits.{key} of joint '{robot.joint_names[j]}' is {saved[j]!r} in the file but "
+                f"{values[j]!r} for robot '{robot.source}'; re-plan, or pass the robot it was "
+                "planned for"
+            )

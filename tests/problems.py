@@ -1,0 +1,53 @@
+"""Small robots with known optima, shared by the planner tests (after qpsolvers/rockit)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+DOUBLE_INTEGRATOR_URDF = """<?xml version="1.0"?>
+<robot name="double_integrator">
+  <link name="base"/>
+  <link name="rotor">
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.6" iyy="0.6" izz="1.0" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+  </link>
+  <joint name="axis" type="revolute">
+    <parent link="base"/>
+    <child link="rotor"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-10" upper="10" velocity="1000" effort="1000"/>
+  </joint>
+</robot>
+"""
+
+DOUBLE_INTEGRATOR_MOTORS = """
+[joints.axis]
+gear_ratio = 1.0
+rotor_inertia = 0.0
+coulomb_friction = 0.0
+viscous_friction = 0.0
+resistance = 1e-3
+inductance = 0.0
+torque_constant = 1.0
+peak_current = {current}
+continuous_current = 1e6
+max_motor_speed = 1e6
+[joints.axis.amplifier]
+max_current = {current}
+max_voltage = 1e9
+nominal_voltage = 1e9
+max_current_rate = 1e12
+"""
+
+
+def double_integrator(folder: Path, current: float) -> Path:
+    """A unit inertia [kg·m²] about a vertical axis, no friction, K = 1 N·m/A, N = 1: the joint
+    torque bound is ``current`` [N·m] and every other limit is out of reach, so the minimum time
+    of a rest-to-rest move of d [rad] is the bang-bang 2·sqrt(d / current)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "robot.urdf").write_text(DOUBLE_INTEGRATOR_URDF)
+    (folder / "motors.toml").write_text(DOUBLE_INTEGRATOR_MOTORS.format(current=current))
+    return folder

@@ -1,0 +1,427 @@
+"""Tests of emtraj.export: CSV samples, JSON solution files and their atomic writing."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import pathlib
+import shutil
+
+import numpy as np
+import pytest
+
+import emtraj
+from emtraj import export
+from emtraj.audit import audit_trajectory
+from emtraj.errors import SolutionFileError
+from emtraj.export import load_solution, write_csv, write_json
+from emtraj.robot import load_robot
+from emtraj.splines import make_spline
+from emtraj.trajectory import Solution, SolverStats
+
+SCARA_DIR = pathlib.Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn"
+
+#: The signals of TrajectorySamples that a round trip must reproduce bit for bit.
+SIGNALS = ("t", "q", "qd", "qdd", "qddd", "torque", "current", "current_rate", "voltage")
+
+TWO_JOINT_URDF = """<?xml version="1.0"?>
+<robot name="turntable_slide">
+  <link name="base"/>
+  <link name="table">
+    <inertial><origin xyz="0.05 0 0.02"/><mass value="2.0"/>
+      <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.04"/></inertial>
+  </link>
+  <link name="slider">
+    <inertial><origin xyz="0 0.01 0"/><mass value="0.5"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial>
+  </link>
+  <joint name="turn" type="continuous">
+    <parent link="base"/><child link="table"/><axis xyz="0 0 1"/>
+  </joint>
+  <joint name="slide" type="prismatic">
+    <parent link="table"/><child link="slider"/><origin xyz="0.1 0 0.05"/><axis xyz="1 0 0"/>
+    <limit lower="-0.2" upper="0.3" effort="100" velocity="1.0"/>
+  </joint>
+</robot>
+"""
+
+TWO_JOINT_MOTORS = """
+[joints.turn]
+gear_ratio = 50.0
+rotor_inertia = 1e-5
+coulomb_friction = 0.3
+viscous_friction = 0.1
+resistance = 1.2
+inductance = 0.001
+torque_constant = 0.08
+peak_current = 10.0
+continuous_current = 4.0
+max_motor_speed = 400.0
+[joints.turn.amplifier]
+max_current = 12.0
+max_voltage = 48.0
+nominal_voltage = 48.0
+max_current_rate = 2e4
+
+[joints.slide]
+gear_ratio = 600.0
+rotor_inertia = 2e-6
+coulomb_friction = 5.0
+viscous_friction = 20.0
+resistance = 2.0
+inductance = 0.002
+torque_constant = 0.05
+peak_current = 8.0
+continuous_current = 3.0
+max_motor_speed = 600.0
+[joints.slide.amplifier]
+max_current = 8.0
+max_voltage = 24.0
+nominal_voltage = 24.0
+max_current_rate = 2e4
+"""
+
+
+@pytest.fixture(scope="module")
+def solution(scara):
+    """Task 1 of the paper (Table 2) at μ = 0.6, quintic spline with 3 segments."""
+    return emtraj.plan(scara, [0, -np.pi / 4], [2 * np.pi / 3, np.pi / 4], mu=0.6, segments=3)
+
+
+@pytest.fixture(scope="module")
+def folder_copy(tmp_path_factory):
+    """A copy of the SCARA's robot folder, to modify."""
+    target = tmp_path_factory.mktemp("robot") / "scara_copy"
+    shutil.copytree(SCARA_DIR, target)
+    return target
+
+
+def hand_made_solution(robot, motors=None, metadata=None) -> Solution:
+    """A solution built without the optimiser (audited like a planned one)."""
+    motors = motors or robot.motor_parameters
+    spline = make_spline("quintic", 2)
+    waypoints = np.array([[0.0, -0.1], [1.2, 0.05], [2.5, 0.2]])
+    audit, _ = audit_trajectory(robot, motors, spline, waypoints, 1.5, 1.0, 21)
+    return Solution(
+        robot=robot, spline_kind="quintic", knot_fractions=spline.knot_fractions,
+        waypoints=waypoints, duration=1.5, cost=audit.cost, mu=1.0, motors=motors, audit=audit,
+        stats=SolverStats("ipopt", "hand-made", 0, 0.0, 0.0, 1, 21), energy=audit.energy,
+        metadata=metadata or {},
+    )
+
+
+@pytest.fixture(scope="module")
+def turntable(tmp_path_factory):
+    """A robot with a continuous (no stops) and a prismatic joint, geared."""
+    folder = tmp_path_factory.mktemp("turntable")
+    (folder / "robot.urdf").write_text(TWO_JOINT_URDF)
+    (folder / "motors.toml").write_text(TWO_JOINT_MOTORS)
+    return load_robot(folder)
+
+
+def assert_same_samples(a, b):
+    for name in SIGNALS:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+# -- CSV ------------------------------------------------------------------------------------------
+
+
+def test_csv_header_columns_and_values(solution, tmp_path):
+    path = write_csv(solution, tmp_path / "task1.csv")
+    assert path == tmp_path / "task1.csv"
+    lines = path.read_text().splitlines()
+    expected = ["t"] + [
+        f"{joint}.{q}" for joint in ("joint1", "joint2")
+        for q in ("q", "qd", "qdd", "torque", "current", "voltage")
+    ]
+    assert lines[0] == ",".join(expected)
+    assert not any(line.startswith("#") for line in lines)
+
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert data.shape == (len(lines) - 1, 1 + 6 * 2)
+    t = data[:, 0]
+    assert t[0] == 0.0
+    assert t[-1] == solution.duration  # exactly T_f
+    assert np.allclose(np.diff(t)[:-1], 1 / 200.0, rtol=0, atol=1e-12)
+    assert 0 < t[-1] - t[-2] <= 1 / 200.0 + 1e-12
+
+    reference = solution.evaluate(t)
+    for j in range(2):
+        block = data[:, 1 + 6 * j: 1 + 6 * (j + 1)]
+        for k, name in enumerate(("q", "qd", "qdd", "torque", "current", "voltage")):
+            want = getattr(reference, name)[:, j]
+            np.testing.assert_allclose(block[:, k], want, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_csv_values_are_exact_and_readable_by_names(solution, tmp_path):
+    path = solution.to_csv(tmp_path / "task1.csv", rate_hz=50.0)
+    samples = solution.sample(50.0)
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert np.array_equal(data[:, 0], samples.t)
+    assert np.array_equal(data[:, 1], samples.q[:, 0])  # repr-exact floats
+    assert np.array_equal(data[:, 12], samples.voltage[:, 1])
+    named = np.genfromtxt(path, delimiter=",", names=True)
+    assert len(named.dtype.names) == 13
+    assert np.array_equal(named["t"], samples.t)
+
+
+def test_csv_of_a_prismatic_and_continuous_robot(turntable, tmp_path):
+    sol = hand_made_solution(turntable)
+    data = np.loadtxt(write_csv(sol, tmp_path / "x.csv", 100.0), delimiter=",", skiprows=1)
+    assert data.shape == (len(sol.sample(100.0).t), 13)
+    header = (tmp_path / "x.csv").read_text().splitlines()[0]
+    assert header.startswith("t,turn.q,turn.qd,") and "slide.torque" in header
+
+
+# -- JSON round trip ------------------------------------------------------------------------------
+
+
+def test_json_round_trip_is_bit_for_bit(solution, tmp_path):
+    path = solution.to_json(tmp_path / "task1.json")
+    loaded = load_solution(path)
+    assert_same_samples(loaded.sample(200.0), solution.sample(200.0))
+    assert loaded.audit == solution.audit
+    assert loaded.duration == solution.duration and loaded.cost == solution.cost
+    assert loaded.energy == solution.energy and loaded.mu == solution.mu
+    assert loaded.spline_kind == solution.spline_kind and loaded.segments == solution.segments
+    assert np.array_equal(loaded.knot_fractions, solution.knot_fractions)
+    assert np.array_equal(loaded.waypoints, solution.waypoints)
+    assert dataclasses.asdict(loaded.stats) == dataclasses.asdict(solution.stats)
+    assert loaded.metadata == solution.metadata
+    for f in dataclasses.fields(solution.motors):
+        assert np.array_equal(getattr(loaded.motors, f.name), getattr(solution.motors, f.name))
+    # With the robot given, the same.
+    again = load_solution(path, robot=solution.robot)
+    assert again.robot is solution.robot
+    assert_same_samples(again.sample(200.0), solution.sample(200.0))
+
+
+def test_json_document_holds_everything(solution, tmp_path):
+    path = write_json(solution, tmp_path / "task1.json")
+    text = path.read_text()
+
+    def no_constants(name):
+        raise AssertionError(f"non-standard JSON constant {name}")
+
+    doc = json.loads(text, parse_constant=no_constants)
+    assert doc["format"] == "emtraj-solution" and doc["format_version"] == 1
+    assert doc["robot"]["source"] == solution.robot.source
+    assert doc["robot"]["fingerprint"] == solution.robot.fingerprint()
+    assert doc["robot"]["joint_names"] == ["joint1", "joint2"]
+    assert doc["limits"]["lower"] == solution.robot.lower.tolist()
+    assert set(doc["motors"]) == set(solution.motors.names())
+    assert doc["motors"]["voltage_limit"] == [40.0, 17.18]
+    traj = doc["trajectory"]
+    assert traj["duration"] == solution.duration and traj["cost"] == solution.cost
+    assert traj["waypoints"] == solution.waypoints.tolist()
+    assert traj["spline_kind"] == "quintic" and traj["mu"] == 0.6
+    assert len(doc["audit"]["checks"]) == len(solution.audit.checks) == 12
+    assert doc["stats"]["iterations"] == solution.stats.iterations
+    assert doc["metadata"] == solution.metadata
+
+
+def test_plan_for_other_motors_round_trips(solution, tmp_path):
+    """A sizing study: the plan's motors differ from the robot's table; the file's are used."""
+    motors = dataclasses.replace(
+        solution.motors, current_limit=solution.motors.current_limit * 1.5,
+        voltage_limit=np.array([48.0, 24.0]),
+    )
+    other = dataclasses.replace(solution, motors=motors)
+    loaded = load_solution(write_json(other, tmp_path / "sizing.json"))
+    assert np.array_equal(loaded.motors.current_limit, motors.current_limit)
+    assert np.array_equal(loaded.motors.voltage_limit, [48.0, 24.0])
+    assert_same_samples(loaded.sample(200.0), other.sample(200.0))
+
+
+def test_infinite_limits_prismatic_joint_and_metadata(turntable, tmp_path):
+    sol = hand_made_solution(
+        turntable, metadata={"note": "hand-made", "n": np.int64(3), "x": np.arange(2.0),
+                             "nested": {"ok": True}},
+    )
+    path = write_json(sol, tmp_path / "turntable.json")
+    doc = json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(c))
+    assert doc["limits"]["lower"][0] == "-inf" and doc["limits"]["upper"][0] == "inf"
+    loaded = load_solution(path)
+    assert loaded.robot.lower[0] == -np.inf and loaded.robot.joint_kinds == ("continuous",
+                                                                              "prismatic")
+    assert loaded.metadata == {"note": "hand-made", "n": 3, "x": [0.0, 1.0], "nested": {"ok": True}}
+    assert loaded.audit == sol.audit
+    assert_same_samples(loaded.sample(200.0), sol.sample(200.0))
+
+
+def test_friction_smoothing_is_restored(turntable, tmp_path):
+    robot = turntable.with_friction_smoothing(0.2)
+    sol = hand_made_solution(robot)
+    loaded = load_solution(write_json(sol, tmp_path / "eps.json"), robot=turntable)
+    assert loaded.robot.friction_smoothing == 0.2
+    assert_same_samples(loaded.sample(200.0), sol.sample(200.0))
+
+
+def test_relative_robot_source_is_found_beside_the_file(solution, tmp_path, monkeypatch):
+    shutil.copytree(SCARA_DIR, tmp_path / "myscara")
+    monkeypatch.chdir(tmp_path)
+    robot = load_robot("myscara")
+    assert robot.source == "myscara"
+    path = write_json(dataclasses.replace(solution, robot=robot), tmp_path / "plan.json")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    loaded = load_solution(path)
+    assert_same_samples(loaded.sample(100.0), solution.sample(100.0))
+
+
+# -- JSON: what does not match, what is broken ----------------------------------------------------
+
+
+@pytest.mark.parametrize("changed", ["motors.toml", "robot.urdf"])
+def test_changed_robot_files_are_refused(solution, folder_copy, tmp_path, changed):
+    robot = load_robot(folder_copy)
+    path = write_json(dataclasses.replace(solution, robot=robot), tmp_path / "plan.json")
+    assert load_solution(path).duration == solution.duration
+    original = (folder_copy / changed).read_text()
+    try:
+        comment = "<!-- edited -->" if changed.endswith(".urdf") else "# edited"
+        (folder_copy / changed).write_text(original + "\n" + comment + "\n")
+        with pytest.raises(SolutionFileError, match="fingerprint") as info:
+            load_solution(path)
+        assert str(path) in str(info.value)
+        with pytest.raises(SolutionFileError, match="fingerprint"):
+            load_solution(path, robot=load_robot(folder_copy))
+    finally:
+        (folder_copy / changed).write_text(original)
+
+
+def test_other_joints_are_refused(solution, turntable, tmp_path):
+    path = write_json(solution, tmp_path / "plan.json")
+    with pytest.raises(SolutionFileError, match="joint1, joint2") as info:
+        load_solution(path, robot=turntable)
+    assert str(path) in str(info.value) and "turn, slide" in str(info.value)
+
+
+def test_truncated_json_names_the_file(solution, tmp_path):
+    path = write_json(solution, tmp_path / "plan.json")
+    text = path.read_text()
+    path.write_text(text[: len(text) // 2])
+    with pytest.raises(SolutionFileError, match="not a valid JSON") as info:
+        load_solution(path)
+    assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize("key", ["trajectory.waypoints", "robot.fingerprint", "motors.gear_ratio",
+                                 "audit.checks", "stats.iterations", "format_version"])
+def test_missing_key_names_the_file_and_key(solution, tmp_path, key):
+    path = write_json(solution, tmp_path / "plan.json")
+    doc = json.loads(path.read_text())
+    node = doc
+    *parents, last = key.split(".")
+    for part in parents:
+        node = node[part]
+    del node[last]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(SolutionFileError) as info:
+        load_solution(path)
+    assert str(path) in str(info.value) and f"'{key}'" in str(info.value)
+
+
+def test_bad_values_are_refused(solution, tmp_path):
+    path = write_json(solution, tmp_path / "plan.json")
+    doc = json.loads(path.read_text())
+    doc["trajectory"]["waypoints"] = doc["trajectory"]["waypoints"][:2]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(SolutionFileError, match="trajectory.waypoints.*shape"):
+        load_solution(path)
+    doc["format_version"] = 99
+    path.write_text(json.dumps(doc))
+    with pytest.raises(SolutionFileError, match="format version 99"):
+        load_solution(path)
+    path.write_text("[1, 2]")
+    with pytest.raises(SolutionFileError, match="JSON object"):
+        load_solution(path)
+    with pytest.raises(SolutionFileError, match="cannot read"):
+        load_solution(tmp_path / "absent.json")
+
+
+# -- atomic writes ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("writer", [write_csv, write_json])
+def test_unwritable_paths(solution, tmp_path, writer):
+    target = tmp_path / "missing" / "x.out"
+    with pytest.raises(SolutionFileError, match="does not exist") as info:
+        writer(solution, target)
+    assert str(target) in str(info.value)
+    assert not (tmp_path / "missing").exists()
+
+    a_file = tmp_path / "plain"
+    a_file.write_text("")
+    with pytest.raises(SolutionFileError, match="not a folder"):
+        writer(solution, a_file / "x.out")
+
+    with pytest.raises(SolutionFileError, match=str(tmp_path)):
+        writer(solution, tmp_path)  # a folder is in the way
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plain"]
+
+
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root ignores permissions")
+def test_read_only_folder(solution, tmp_path):
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        with pytest.raises(SolutionFileError, match="Permission denied"):
+            write_json(solution, folder / "x.json")
+    finally:
+        folder.chmod(0o700)
+
+
+class Interrupted(Exception):
+    pass
+
+
+@pytest.mark.parametrize(
+    "function, writer", [("_write_rows", write_csv), ("_dump_json", write_json)]
+)
+def test_interrupted_write_leaves_nothing_behind(solution, tmp_path, monkeypatch, function, writer):
+    def half_then_fail(file, *args):
+        file.write("half a file,")
+        file.flush()
+        raise Interrupted
+
+    monkeypatch.setattr(export, function, half_then_fail)
+    target = tmp_path / "out.data"
+    with pytest.raises(Interrupted):
+        writer(solution, target)
+    assert list(tmp_path.iterdir()) == []
+
+    target.write_text("previous contents")
+    with pytest.raises(Interrupted):
+        writer(solution, target)
+    assert target.read_text() == "previous contents"
+    assert list(tmp_path.iterdir()) == [target]
+
+
+def test_disk_errors_become_solution_file_errors(solution, tmp_path, monkeypatch):
+    def disk_full(file, document):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(export, "_dump_json", disk_full)
+    with pytest.raises(SolutionFileError, match="No space left on device"):
+        write_json(solution, tmp_path / "x.json")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_written_files_get_ordinary_permissions(solution, tmp_path):
+    mask = os.umask(0o022)
+    os.umask(mask)
+    path = write_json(solution, tmp_path / "x.json")
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask
+    path.chmod(0o600)
+    write_json(solution, path)  # replacing a file keeps its permissions
+    assert path.stat().st_mode & 0o777 == 0o600
+
+
+def test_atomic_write_text(tmp_path):
+    path = export.atomic_write_text(tmp_path / "table.md", "| a |\n")
+    assert path.read_text() == "| a |\n" and list(tmp_path.iterdir()) == [path]

@@ -1,0 +1,154 @@
+"""The spline NLP against known optima, against itself under other settings, and against an
+independent re-evaluation of its constraints with numeric Pinocchio."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from problems import double_integrator
+
+import emtraj
+from emtraj.errors import TaskError
+
+SCARA_TASK3 = ([0.0, math.pi / 6], [math.pi / 4, 0.0])
+
+
+@pytest.fixture(scope="module")
+def scara():
+    return emtraj.load_robot("robots/scara_irccyn")
+
+
+@pytest.fixture(scope="module")
+def task3_min_time(scara):
+    return emtraj.plan(scara, *SCARA_TASK3, mu=1.0, spline="quintic", segments=5)
+
+
+def test_double_integrator_approaches_bang_bang_from_above(tmp_path):
+    current, distance = 4.0, 1.0
+    robot = emtraj.load_robot(double_integrator(tmp_path / "di", current))
+    bang_bang = 2.0 * math.sqrt(distance / current)  # 1.0 s
+    durations = []
+    for segments in (2, 4, 8):
+        solution = emtraj.plan(robot, [0.0], [distance], mu=1.0, segments=segments)
+        assert solution.feasible, f"{segments} segments: {solution.audit.violations}"
+        durations.append(solution.duration)
+    # A rest-to-rest spline with zero end accelerations can never reach the bang-bang time;
+    # AUDIT slack: the audit admits ratios up to 1 + 1e-3, i.e. T may be up to ~0.05 % short.
+    slack = 1.0 - 0.5e-3
+    for segments, duration in zip((2, 4, 8), durations):
+        assert duration >= bang_bang * slack, f"{segments} segments beat bang-bang: {duration}"
+    # More segments, more freedom: T decreases (a 1e-6 s allowance for solver tolerance) ...
+    assert all(a >= b - 1e-6 for a, b in zip(durations, durations[1:])), durations
+    # ... and 8 quintic segments get within 10 % of the bang-bang time (measured: see README).
+    assert durations[-1] <= 1.10 * bang_bang, durations
+
+
+def test_minimum_time_is_faster_and_hungrier_than_minimum_energy(scara):
+    fast = emtraj.plan(scara, *SCARA_TASK3, mu=1.0, segments=3)
+    frugal = emtraj.plan(scara, *SCARA_TASK3, mu=0.0, segments=3)
+    assert fast.duration < frugal.duration, (fast.duration, frugal.duration)
+    assert fast.energy > frugal.energy, (fast.energy, frugal.energy)
+    assert fast.feasible and frugal.feasible
+
+
+def test_scara_task3_minimum_time_is_audit_feasible(task3_min_time):
+    solution = task3_min_time
+    assert solution.feasible, solution.audit.violations
+    worst = solution.audit.worst()
+    # A minimum-time move rides at least one limit (within the audit tolerance).
+    assert 0.99 <= worst.ratio <= 1.0 + 1e-3, worst
+    assert solution.audit.n_points >= 20 * (solution.stats.grid_points - 1)
+    # Within 1 % of the 0.886 s measured for this case when the suite was written and well
+    # under the paper's 0.912 s (Table 4).
+    assert solution.duration < 0.912, solution.duration
+
+
+def test_independent_recheck_with_numeric_pinocchio(scara, task3_min_time):
+    """Currents and voltages rebuilt from pinocchio.rnea and finite differences, not CasADi."""
+    solution = task3_min_time
+    model, data = scara.model, scara.model.createData()
+    eps = scara.friction_smoothing
+    motors = scara.motor_parameters
+    rng = np.random.default_rng(7)
+    h = 1e-6  # central-difference step [s] for dI/dt
+    for t in np.sort(rng.uniform(h, solution.duration - h, 200)):
+        def current_at(time):
+            s = solution.evaluate(time)
+            q, qd, qdd = s.q[0], s.qd[0], s.qdd[0]
+            tau = pin.rnea(model, data, q, qd, qdd)
+            tau = tau + scara.coulomb_friction * np.tanh(qd / eps) + scara.viscous_friction * qd
+            return tau / (motors.gear_ratio * motors.torque_constant), qd
+        current, qd = current_at(t)
+        rate = (current_at(t + h)[0] - current_at(t - h)[0]) / (2 * h)
+        voltage = motors.inductance * rate + motors.resistance * current \
+            + motors.torque_constant * motors.gear_ratio * qd
+        # FD error of dI/dt ~ h² I''' ≈ 1e-12 · 1e6 A/s³; 1e-4 relative is ample.
+        s = solution.evaluate(t)
+        np.testing.assert_allclose(s.current[0], current, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(s.voltage[0], voltage, rtol=1e-4, atol=1e-4)
+        assert np.all(np.abs(current) <= motors.current_limit * (1 + 1e-3)), (t, current)
+        assert np.all(np.abs(voltage) <= motors.voltage_limit * (1 + 1e-3) + 1e-4), (t, voltage)
+
+
+def test_boundary_conditions_and_holding_after_the_move(task3_min_time):
+    s = task3_min_time
+    start = s.evaluate(0.0)
+    end = s.evaluate(s.duration)
+    later = s.evaluate(s.duration + 1.0)
+    np.testing.assert_allclose(start.q[0], SCARA_TASK3[0], atol=1e-12)
+    np.testing.assert_allclose(end.q[0], SCARA_TASK3[1], atol=1e-12)
+    for sample in (start, end, later):
+        np.testing.assert_allclose(sample.qd[0], 0.0, atol=1e-10)
+        np.testing.assert_allclose(sample.qdd[0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(later.q[0], SCARA_TASK3[1], atol=1e-12)
+
+
+def test_sqp_agrees_with_ipopt(scara):
+    ipopt = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, segments=3)
+    sqp = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, segments=3, solver="sqp")
+    # Both are local solvers on the same NLP from the same starts; 0.5 % covers a different
+    # local optimum of equal quality, while a broken transcription would differ far more.
+    assert sqp.feasible
+    assert abs(sqp.cost - ipopt.cost) <= 5e-3 * ipopt.cost, (sqp.cost, ipopt.cost)
+
+
+def test_the_nlp_is_built_once_and_resolved(scara):
+    planner = emtraj.Planner(scara)
+    first = planner.plan(*SCARA_TASK3, mu=1.0, segments=3)
+    problems = dict(planner._problems)
+    second = planner.plan([0.0, 0.0], [1.0, 0.5], mu=0.6, segments=3)
+    assert first.stats.build_time > 0
+    assert second.stats.build_time < 0.05 * first.stats.build_time, second.stats
+    assert all(planner._problems[k] is v for k, v in problems.items())
+    assert second.feasible
+
+
+def test_cubic_spline_plans_too(scara):
+    solution = emtraj.plan(scara, *SCARA_TASK3, mu=1.0, spline="cubic", segments=6)
+    assert solution.feasible
+    assert solution.control_points.shape == (7, 2)
+    # The paper's cubic with 6 segments reached 0.899 s (Table 3); ours, audited on the dense
+    # grid, 0.973 s (see the README's reproduction table): within 10 % of the paper's.
+    assert solution.duration < 1.10 * 0.899, solution.duration
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"start": [0.0], "goal": [0.1, 0.2]}, "has 1 joint values"),
+        ({"start": [0.0, 4.0], "goal": [0.1, 0.2]}, "joint 'joint2' at 4"),
+        ({"goal": [0.1, -3.5]}, "the goal puts joint 'joint2' at -3.5"),
+        ({"mu": 1.5}, "μ must be in [0, 1]"),
+        ({"spline": "septic"}, "unknown spline kind 'septic'"),
+        ({"spline": "cubic", "segments": 2}, "at least 3 segments"),
+        ({"segments": 0}, "at least 1 segments"),
+    ],
+)
+def test_bad_tasks_are_refused_with_the_joint_and_value(scara, kwargs, message):
+    args = {"start": [0.0, 0.0], "goal": [0.1, 0.2], **kwargs}
+    with pytest.raises(TaskError) as caught:
+        emtraj.plan(scara, args.pop("start"), args.pop("goal"), **args)
+    assert message in str(caught.value)

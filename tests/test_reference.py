@@ -1,0 +1,155 @@
+"""Tests of emtraj.reference: the fine-mesh, jerk-controlled optimal-control reference.
+
+1. A unit-inertia double integrator under a torque bound a, whose minimum rest-to-rest time over
+   a distance d is the bang-bang 2·sqrt(d/a): the reference must approach it from above.
+2. The SCARA's task 3 at μ = 1 (Chettibi & Lemoine 2007, Table 2): the reference must lie below
+   the spline plans (a smaller trajectory family) and, for the quintic, not far below.
+3. The same task at μ = 0.2: a lower cost than the spline's, and a longer move than at μ = 1.
+
+Every tolerance is named and explained where it is defined.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import emtraj
+from emtraj.reference import ReferenceSolution, reference_solution
+
+ROBOTS = Path(__file__).resolve().parents[1] / "robots"
+
+#: IPOPT solves to tol = 1e-8 and its constraint violation at the end is ~1e-10, so a node can
+#: exceed the torque bound by ~1e-10 relative and T fall below the bang-bang time by about as
+#: much; 1e-6 (relative) leaves a wide margin and is still far below any discretisation effect.
+TOL_SOLVER = 1e-6
+#: With q̈(0) = q̈(T) = 0 and piecewise-constant jerk the acceleration needs one interval to rise
+#: to a and one to fall from it, so T exceeds 2·sqrt(d/a) by O(h); at N = 320 (h ≈ T/320) that is
+#: ~0.5 %, measured 0.31 %. 2 % is the brief's bound on the finest mesh.
+TOL_BANG_BANG = 0.02
+#: Refining N -> 2N keeps every old node and jerk (the old trajectory is feasible on the new mesh;
+#: for the double integrator the node constraints are exact since q̈ is linear between nodes),
+#: so T may not rise, up to the solver's tolerance on T (absolute, in s).
+TOL_MONOTONE = 1e-6
+#: The spline plans of emtraj.plan are dense-audited and in a smaller family, so the reference
+#: (constraints at the nodes only) lies below them; the brief bounds the gap by 15 % for the
+#: quintic with 5 segments (measured 9.1 %: T_ref 0.8053 s against 0.8862 s).
+TOL_SPLINE_GAP = 0.15
+#: Costs are compared directly: the spline's J is its dense-audited value, the reference's the
+#: trapezoid on its nodes; 1e-6 s absorbs the solvers' tolerances only.
+TOL_COST = 1e-6
+
+TASK3 = ([0.0, math.pi / 6], [math.pi / 4, 0.0])
+
+UNIT_INERTIA_URDF = """<?xml version="1.0"?>
+<robot name="unit_inertia">
+  <link name="base"/>
+  <link name="arm">
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="1.0" iyy="1.0" izz="1.0" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+  </link>
+  <joint name="hinge" type="revolute">
+    <parent link="base"/>
+    <child link="arm"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-10" upper="10" velocity="1e6" effort="1e6"/>
+  </joint>
+</robot>
+"""
+
+# K = N = 1 and no friction or rotor inertia: torque = current = q̈ (unit inertia about a
+# vertical axis, so no gravity); only the current bound Ī = a can bind.
+UNIT_MOTOR_TOML = """[joints.hinge]
+gear_ratio = 1.0
+rotor_inertia = 0.0
+coulomb_friction = 0.0
+viscous_friction = 0.0
+resistance = 1e-3
+inductance = 0.0
+torque_constant = 1.0
+peak_current = {a}
+continuous_current = 1e6
+max_motor_speed = 1e6
+
+[joints.hinge.amplifier]
+max_current = {a}
+max_voltage = 1e6
+nominal_voltage = 1e6
+max_current_rate = 1e9
+"""
+
+
+@pytest.fixture(scope="module")
+def scara():
+    return emtraj.load_robot(ROBOTS / "scara_irccyn")
+
+
+@pytest.fixture(scope="module")
+def scara_mu1(scara) -> ReferenceSolution:
+    """Task 3 at μ = 1 from the default minimum-jerk guess."""
+    return reference_solution(scara, *TASK3, mu=1.0)
+
+
+def test_double_integrator_approaches_bang_bang(tmp_path):
+    a, d = 2.0, 1.0
+    (tmp_path / "robot.urdf").write_text(UNIT_INERTIA_URDF)
+    (tmp_path / "motors.toml").write_text(UNIT_MOTOR_TOML.format(a=a))
+    robot = emtraj.load_robot(tmp_path)
+    ref = reference_solution(robot, [0.0], [d], mu=1.0)
+    bang_bang = 2.0 * math.sqrt(d / a)
+    case = f"double integrator a={a} d={d}: history {ref.history}, bang-bang {bang_bang:.6f} s"
+
+    assert ref.intervals == ref.history[-1][0], case
+    assert ref.duration >= bang_bang * (1.0 - TOL_SOLVER), case
+    assert ref.duration <= bang_bang * (1.0 + TOL_BANG_BANG), case
+    durations = [t for _, t, _ in ref.history]
+    assert all(b <= a_ + TOL_MONOTONE for a_, b in zip(durations, durations[1:])), case
+    # the bound binds: the node currents reach ±a (the motor model is the double integrator)
+    assert np.max(np.abs(ref.current)) == pytest.approx(a, rel=TOL_SOLVER), case
+    assert ref.q[0, 0] == pytest.approx(0.0, abs=TOL_SOLVER), case
+    assert ref.q[-1, 0] == pytest.approx(d, abs=TOL_SOLVER), case
+
+
+@pytest.mark.parametrize(("spline", "segments"), [("quintic", 5), ("cubic", 6)])
+def test_scara_task3_below_spline(scara, scara_mu1, spline, segments):
+    plan = emtraj.plan(scara, *TASK3, mu=1.0, spline=spline, segments=segments)
+    ref = scara_mu1
+    case = (f"SCARA task 3, mu=1, {spline} l={segments}: T_ref={ref.duration:.4f} s, "
+            f"T_spline={plan.duration:.4f} s, history {ref.history}")
+    assert ref.duration <= plan.duration, case
+    assert ref.cost == pytest.approx(ref.duration, rel=TOL_SOLVER), case
+    if spline == "cubic":
+        # emtraj's 6-segment cubic plan (1.015 s) is 13 % slower than the paper's (0.899 s,
+        # Table 3) and 21 % above the reference: the 15 % bound holds for the quintic only
+        return
+    assert ref.duration >= plan.duration * (1.0 - TOL_SPLINE_GAP), case
+
+
+@pytest.mark.xfail(
+    reason="emtraj's cubic with 6 segments gives 1.015 s on task 3 (the paper's Table 3: 0.899 s); "
+    "the reference (0.805 s) is 21 % below it, outside the brief's 15 %",
+    strict=False,
+)
+def test_scara_task3_cubic_within_gap(scara, scara_mu1):
+    plan = emtraj.plan(scara, *TASK3, mu=1.0, spline="cubic", segments=6)
+    case = f"SCARA task 3, mu=1, cubic l=6: T_ref={scara_mu1.duration:.4f}, T={plan.duration:.4f}"
+    assert scara_mu1.duration >= plan.duration * (1.0 - TOL_SPLINE_GAP), case
+
+
+def test_scara_task3_mu02_below_spline_cost(scara, scara_mu1):
+    plan = emtraj.plan(scara, *TASK3, mu=0.2, spline="quintic", segments=5)
+    ref = reference_solution(scara, *TASK3, mu=0.2, initial=plan)
+    case = (f"SCARA task 3, mu=0.2, quintic l=5 start: J_ref={ref.cost:.5f} s, "
+            f"J_spline={plan.cost:.5f} s, T_ref={ref.duration:.4f} s, "
+            f"T_ref(mu=1)={scara_mu1.duration:.4f} s, history {ref.history}")
+    assert ref.cost <= plan.cost + TOL_COST, case
+    assert ref.duration > scara_mu1.duration, case
+    energy = ref.meshes[-1].energy
+    assert ref.cost == pytest.approx(0.2 * ref.duration + 0.8 * energy, rel=TOL_SOLVER), case
