@@ -286,7 +286,10 @@ class TrajectoryProblem:
         out = solver(x0=x0, p=self.parameters(task, motors), lbx=lbx, ubx=ubx,
                      **self._bounds(backoff or {}))
         elapsed = time.perf_counter() - started
-        stats = solver.stats()
+        try:
+            stats = solver.stats()
+        except RuntimeError:  # sqpmethod can fail to report after a failed QP
+            stats = {"success": False, "return_status": "solver_error", "iter_count": -1}
         x = np.asarray(out["x"]).ravel()
         return RawResult(
             duration=float(x[0]),

@@ -43,12 +43,13 @@ What the reference is, honestly
 It is an *approximate* lower bound on the spline result, not a certified one:
 
 - The constraints hold at the nodes only. Between nodes the limits may be exceeded; at
-  N = 320 on the SCARA tasks 1–3 (μ = 1), evaluated 20 times per interval: current by 1.0–2.5 %
-  (the cubic bulges between nodes), voltage by 5–8 % (joint 2 at full current, where R·Ī is
-  within 0.3 % of Ū: where its velocity reverses inside an interval, the smoothed Coulomb
-  friction adds a spike of L·dI/dt ≈ 1.3 V, see :data:`emtraj.robot.DEFAULT_FRICTION_SMOOTHING`),
-  motor speed, current rate and RMS current not at all. The reference can therefore be optimistic against the continuous-time problem;
-  the spline plans, in contrast, pass a dense audit.
+  N = 320 on the SCARA tasks 1–3 (μ = 1), evaluated 20 times per interval: the current by
+  1.0–2.5 % (the cubic bulges between nodes), the voltage by 5–8 % (joint 2 at full current,
+  where R·Ī is within 0.3 % of Ū: where its velocity reverses inside an interval, the smoothed
+  Coulomb friction adds a spike of L·dI/dt ≈ 1.3 V, see
+  :data:`emtraj.robot.DEFAULT_FRICTION_SMOOTHING`), the motor speed, current rate and RMS
+  current not at all. The reference can therefore be optimistic against the continuous-time
+  problem; the spline plans, in contrast, pass a dense audit.
 - Its trajectory family (C² piecewise cubics with N ≫ l pieces) contains motions far richer than
   an l-segment spline — nearly bang-bang currents — which is why it lies below the spline
   result. It does not contain the quintic splines exactly, however, and with q̈(0) = q̈(T) = 0
@@ -106,8 +107,9 @@ IPOPT_OPTIONS = {
 #: Added on a refined mesh, which starts from the previous mesh's primal and dual solution: small
 #: pushes off the bounds keep IPOPT near that solution, and with the multipliers given, the
 #: adaptive barrier update starts from the small complementarity there instead of re-centring.
-#: On the SCARA (N = 160 -> 320) this took 30–60 iterations against 50–230 from a cold start,
-#: which also ended in other, slightly worse local optima.
+#: On the SCARA (N = 160 -> 320, tasks 1 and 2) this takes 44–69 iterations; a cold start from
+#: the same primal point did not converge in 3000 (200 s), so a failed refinement is not retried
+#: cold.
 WARM_START_OPTIONS = {
     "warm_start_init_point": "yes",
     "warm_start_bound_push": 1e-6,
@@ -120,9 +122,10 @@ WARM_START_OPTIONS = {
 #: For μ near 1 the NLP minimises (1 − ε) T + ε E (E: the electrical term of eq. 12) with this
 #: ε instead of T alone. A minimum-time optimum is not unique where a joint is not limiting (any
 #: motion of it that stays within its limits is optimal), and IPOPT then wanders along those flat
-#: directions for hundreds of iterations on fine meshes (282 at N = 320 on the SCARA's task 2, 43
-#: with ε). It raises T by at most ε / (1 − ε) · E, a few 1e-5 s on the SCARA (measured 2e-6 s on
-#: task 2); pass ``regularisation=0`` to :func:`reference_solution` to solve for T alone.
+#: directions on fine meshes: at N = 320 on the SCARA's task 2, 102 iterations (5.8 s) without
+#: ε, 45 (2.6 s) with it. It raises T by at most ε / (1 − ε) · E, < 1e-4 s on the SCARA
+#: (measured: +1.9e-6 s on task 2, +3.1e-6 s on task 1, 0 on task 3); ``regularisation=0`` in
+#: :func:`reference_solution` solves for T alone.
 MIN_TIME_REGULARISATION = 1e-4
 
 #: The electro-mechanical signals are expanded to SX (faster derivatives) up to this many joints,
@@ -241,9 +244,9 @@ class _LiftedSamples(Samples):
     (14f), reads a sum over every node. Written directly, its constraint row depends on every
     node (a dense Jacobian row: with T's dense column, CasADi's colouring then needs ~N
     directional derivatives, an O(N²) build) and its Hessian couples all nodes (dense). Here
-    :meth:`mean` introduces variables S (rows, N + 1) with S_0 = w_0 f_0 and
-    S_k = S_(k−1) + w_k f_k — each equality reads one node — and returns S_N, so the constraint
-    objects are used as they are and the NLP stays sparse.
+    :meth:`mean` introduces variables S (rows, N + 1) with S_0 = ω_0 f_0 and
+    S_k = S_(k−1) + ω_k f_k (ω: the quadrature weights) — each equality reads one node — and
+    returns S_N, so the constraint objects are used as they are and the NLP stays sparse.
     """
 
     lifted: list = field(default_factory=list)
@@ -423,7 +426,7 @@ class ReferenceProblem:
         # the one-sided values the node samples miss: only rows that read the jerk (voltage,
         # current rate); the others would repeat the node rows
         for c in self.constraints:
-            if c.over_the_move or N < 2:
+            if c.over_the_move:
                 continue
             ratio = c.ratio(inner)
             for j in np.flatnonzero(c.applies_to(inner)):
@@ -748,13 +751,6 @@ def reference_solution(
         run = problem.solve(
             task.start, task.goal, task.mu, motors, x0, lam_x0, lam_g0, regularisation
         )
-        if not run.success and lam_x0 is not None:
-            # the warm start can fail where a cold start from the same primal point succeeds
-            cold = problem.solve(
-                task.start, task.goal, task.mu, motors, x0, regularisation=regularisation
-            )
-            meshes.append(run.mesh)
-            run = cold
         mesh = dataclasses.replace(run.mesh, build_time=run.mesh.build_time + build_time)
         meshes.append(mesh)
         if not run.success:

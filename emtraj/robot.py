@@ -26,6 +26,7 @@ import math
 import os
 import sys
 import tempfile
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +54,11 @@ ERD_PREFIX = "example-robot-data:"
 #: dI/dt = F_c·q̈ / (ε·N·K) at q̇ = 0, so a small ε puts a spike of L·dI/dt into the voltage at
 #: every velocity reversal (the ideal sign function would demand an infinite current rate).
 DEFAULT_FRICTION_SMOOTHING = 0.05
+
+#: A ``<mechanicalReduction>`` of exactly 1 is what ROS descriptions carry as a placeholder (the
+#: UR and many other URDFs): it fills a missing gear ratio, but a table that gives another ratio
+#: is not warned about it.
+PLACEHOLDER_REDUCTION = 1.0
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _CONTINUOUS = {"JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
@@ -302,12 +308,20 @@ def _resolve_source(source: str) -> tuple[Path, MotorTable | None]:
 
 def shipped_robot(name: str) -> Path | None:
     """The folder of a robot shipped with emtraj (``robots/NAME``), or None."""
-    import importlib.resources
-
     if not name.isidentifier():
         return None
-    folder = importlib.resources.files("emtraj.robots") / name
-    return Path(str(folder)) if folder.is_dir() else None
+    folder = _shipped_robots() / name
+    return folder if (folder / "motors.toml").is_file() else None
+
+
+def _shipped_robots() -> Path:
+    """Where the shipped robot folders are: the installed ``emtraj.robots`` package, or the
+    ``robots/`` folder beside the ``emtraj/`` sources in a checkout."""
+    try:
+        import emtraj.robots as shipped
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "robots"
+    return Path(next(iter(shipped.__path__)))
 
 
 def _resolve_erd(name: str) -> Path:
@@ -501,9 +515,11 @@ def _complete_motor_table(
                     f"got {from_urdf}, expected > 0",
                 )
             motor = dataclasses.replace(motor, gear_ratio=from_urdf)
-        elif from_urdf is not None and not math.isclose(from_urdf, motor.gear_ratio, rel_tol=1e-9):
-            import warnings
-
+        elif (
+            from_urdf is not None
+            and from_urdf != PLACEHOLDER_REDUCTION
+            and not math.isclose(from_urdf, motor.gear_ratio, rel_tol=1e-9)
+        ):
             warnings.warn(
                 f"{table.source}: joint '{name}': gear_ratio {motor.gear_ratio} differs from the "
                 f"URDF <transmission> mechanicalReduction {from_urdf}; using the table's "

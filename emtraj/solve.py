@@ -6,6 +6,7 @@ planning many tasks on one robot pays the build once; :func:`plan` uses one plan
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import weakref
 from collections.abc import Callable, Sequence
@@ -110,6 +111,7 @@ class Planner:
         candidates = _segment_candidates(kind, segments)
         best: Solution | None = None
         failures: list[str] = []
+        solve_time = build_time = 0.0
         for l_segments in candidates:
             if progress:
                 progress(f"{kind} spline, {l_segments} segments")
@@ -122,6 +124,8 @@ class Planner:
             except InfeasibleTrajectoryError as exc:
                 failures.append(f"{l_segments} segments: {exc}")
                 continue
+            solve_time += solution.stats.solve_time
+            build_time += solution.stats.build_time
             if best is None or solution.cost < best.cost:
                 best = solution
         if best is None:
@@ -129,7 +133,10 @@ class Planner:
                 "no feasible trajectory found; " + "; ".join(failures)
                 + ". Try more segments, another μ, or a longer bound on the transfer time"
             )
-        return best
+        # The times of the whole search, not only of the segment count kept.
+        stats = dataclasses.replace(best.stats, solve_time=solve_time, build_time=build_time,
+                                    segments_tried=len(candidates))
+        return dataclasses.replace(best, stats=stats)
 
     # -- the task ------------------------------------------------------------------------------
 

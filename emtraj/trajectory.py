@@ -67,7 +67,8 @@ class SolverStats:
     status: str
     iterations: int
     solve_time: float
-    """Wall time [s] of the solver runs that produced this plan (all starts and refinements)."""
+    """Wall time [s] of the solver runs that produced this plan (every start, refinement and
+    segment count searched)."""
     build_time: float
     """Wall time [s] spent building NLPs and solvers for it (0 when they were already built)."""
     starts: int
@@ -76,6 +77,8 @@ class SolverStats:
     """Points of the optimiser's time grid."""
     refinements: int = 0
     """How often the grid was refined after a failed dense audit."""
+    segments_tried: int = 1
+    """How many segment counts the planner searched (the times above cover them all)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -290,34 +290,36 @@ def ur5_table() -> dict:
     return tomllib.loads(UR5_TABLE.read_text(encoding="utf-8"))
 
 
-def test_ur5_urdf_transmissions_lose_to_the_table_with_a_warning(ur5_loaded):
+def test_ur5_placeholder_transmissions_give_way_to_the_table_silently(ur5_loaded):
     robot, caught = ur5_loaded
     transmissions = urdf_gear_ratios(ET.parse(robot.urdf_path).getroot())
     assert transmissions == {joint: 1.0 for joint in robot.joint_names}, (
         "the example-robot-data UR5 URDF was expected to carry mechanicalReduction 1 for every "
         "joint")
+    # A reduction of exactly 1 is the ROS placeholder: the table's 101 wins with no warning.
     messages = [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
+    assert not [m for m in messages if "mechanicalReduction" in m], messages
     for joint in robot.joint_names:
         assert robot.motors[joint].gear_ratio == 101.0
-        assert any(f"'{joint}'" in m and "101.0" in m and "1.0" in m for m in messages), (
-            joint, messages)
 
 
 def test_gear_ratio_disagreeing_with_a_transmission_warns_and_the_table_wins(tmp_path):
-    data = ur5_table()
-    data["joints"]["shoulder_pan_joint"]["gear_ratio"] = 120.0
-    folder = write_table(tmp_path / "ur5_n120", data)
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=r".*gear_ratio 101\.0 differs")
-        with pytest.warns(UserWarning, match=r"'shoulder_pan_joint'.*gear_ratio 120\.0.*"
-                                             r"mechanicalReduction 1\.0"):
-            robot = emtraj.load_robot(folder)
-    assert robot.motors["shoulder_pan_joint"].gear_ratio == 120.0
+    folder = write_table(tmp_path / "ur5_n50", ur5_table())
+    text = emtraj.load_robot("robots/ur5").urdf_path.read_text(encoding="utf-8")
+    pan = text.index('<actuator name="shoulder_pan_motor">')
+    text = text[:pan] + text[pan:].replace(
+        "<mechanicalReduction>1</mechanicalReduction>",
+        "<mechanicalReduction>50</mechanicalReduction>", 1)
+    (folder / "robot.urdf").write_text(text, encoding="utf-8")
+    with pytest.warns(UserWarning, match=r"'shoulder_pan_joint'.*gear_ratio 101\.0.*"
+                                         r"mechanicalReduction 50\.0") as record:
+        robot = emtraj.load_robot(folder)
+    assert len([w for w in record if "mechanicalReduction" in str(w.message)]) == 1
+    assert robot.motors["shoulder_pan_joint"].gear_ratio == 101.0
     iv = robot.model.joints[robot.model.getJointId("shoulder_pan_joint")].idx_v
-    assert robot.model.armature[iv] == pytest.approx(5.0e-5 * 120.0**2)
+    assert robot.model.armature[iv] == pytest.approx(5.0e-5 * 101.0**2)
 
 
-@pytest.mark.filterwarnings("ignore:.*differs from the URDF <transmission>:UserWarning")
 def test_table_missing_an_actuated_joint_is_an_error(tmp_path):
     data = ur5_table()
     del data["joints"]["elbow_joint"]
@@ -327,7 +329,6 @@ def test_table_missing_an_actuated_joint_is_an_error(tmp_path):
     assert caught.value.joint == "elbow_joint"
 
 
-@pytest.mark.filterwarnings("ignore:.*differs from the URDF <transmission>:UserWarning")
 def test_goal_the_shoulder_cannot_hold_fails_before_solving(tmp_path, monkeypatch):
     data = ur5_table()
     data["joints"]["shoulder_lift_joint"]["continuous_current"] = 0.5

@@ -27,8 +27,8 @@ ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 #: much; 1e-6 (relative) leaves a wide margin and is still far below any discretisation effect.
 TOL_SOLVER = 1e-6
 #: With q̈(0) = q̈(T) = 0 and piecewise-constant jerk the acceleration needs one interval to rise
-#: to a and one to fall from it, so T exceeds 2·sqrt(d/a) by O(h); at N = 320 (h ≈ T/320) that is
-#: ~0.5 %, measured 0.31 %. 2 % is the brief's bound on the finest mesh.
+#: to a and one to fall back, so T exceeds 2·sqrt(d/a) by about one interval h: measured
+#: T_N ≈ 2·sqrt(d/a)·(1 + 1/N), 0.31 % at N = 320. 2 % is the brief's bound on the finest mesh.
 TOL_BANG_BANG = 0.02
 #: Refining N -> 2N keeps every old node and jerk (the old trajectory is feasible on the new mesh;
 #: for the double integrator the node constraints are exact since q̈ is linear between nodes),
@@ -76,7 +76,7 @@ inductance = 0.0
 torque_constant = 1.0
 peak_current = {a}
 continuous_current = 1e6
-max_motor_speed = 1e6
+max_motor_speed = {speed}
 
 [joints.hinge.amplifier]
 max_current = {a}
@@ -84,6 +84,14 @@ max_voltage = 1e6
 nominal_voltage = 1e6
 max_current_rate = 1e9
 """
+
+
+def unit_inertia_robot(folder: Path, a: float, speed: float = 1e6):
+    """The one-joint unit-inertia robot with current (= torque) bound a and motor-speed bound
+    ``speed`` [rad/s]."""
+    (folder / "robot.urdf").write_text(UNIT_INERTIA_URDF)
+    (folder / "motors.toml").write_text(UNIT_MOTOR_TOML.format(a=a, speed=speed))
+    return emtraj.load_robot(folder)
 
 
 @pytest.fixture(scope="module")
@@ -99,22 +107,29 @@ def scara_mu1(scara) -> ReferenceSolution:
 
 def test_double_integrator_approaches_bang_bang(tmp_path):
     a, d = 2.0, 1.0
-    (tmp_path / "robot.urdf").write_text(UNIT_INERTIA_URDF)
-    (tmp_path / "motors.toml").write_text(UNIT_MOTOR_TOML.format(a=a))
-    robot = emtraj.load_robot(tmp_path)
-    ref = reference_solution(robot, [0.0], [d], mu=1.0)
+    ref = reference_solution(unit_inertia_robot(tmp_path, a), [0.0], [d], mu=1.0)
     bang_bang = 2.0 * math.sqrt(d / a)
     case = f"double integrator a={a} d={d}: history {ref.history}, bang-bang {bang_bang:.6f} s"
 
     assert ref.intervals == ref.history[-1][0], case
     assert ref.duration >= bang_bang * (1.0 - TOL_SOLVER), case
     assert ref.duration <= bang_bang * (1.0 + TOL_BANG_BANG), case
-    durations = [t for _, t, _ in ref.history]
-    assert all(b <= a_ + TOL_MONOTONE for a_, b in zip(durations, durations[1:])), case
+    durations = np.array([t for _, t, _ in ref.history])
+    assert np.all(np.diff(durations) <= TOL_MONOTONE), case
     # the bound binds: the node currents reach ±a (the motor model is the double integrator)
     assert np.max(np.abs(ref.current)) == pytest.approx(a, rel=TOL_SOLVER), case
     assert ref.q[0, 0] == pytest.approx(0.0, abs=TOL_SOLVER), case
     assert ref.q[-1, 0] == pytest.approx(d, abs=TOL_SOLVER), case
+    # the exact piecewise cubic passes through its own nodes (evaluation is exact arithmetic
+    # of the same polynomials, so only rounding: TOL_SOLVER is ample)
+    assert np.allclose(ref.evaluate(ref.t)["q"], ref.q, atol=TOL_SOLVER), case
+
+
+def test_infeasible_task_raises(tmp_path):
+    # a motor-speed bound of 1e-3 rad/s makes a 1 rad move last >= 1000 s, beyond T <= 60 s
+    robot = unit_inertia_robot(tmp_path, a=2.0, speed=1e-3)
+    with pytest.raises(emtraj.InfeasibleTrajectoryError, match="did not converge"):
+        reference_solution(robot, [0.0], [1.0], mu=1.0, max_intervals=20)
 
 
 @pytest.mark.parametrize(("spline", "segments"), [("quintic", 5), ("cubic", 6)])
@@ -126,15 +141,16 @@ def test_scara_task3_below_spline(scara, scara_mu1, spline, segments):
     assert ref.duration <= plan.duration, case
     assert ref.cost == pytest.approx(ref.duration, rel=TOL_SOLVER), case
     if spline == "cubic":
-        # emtraj's 6-segment cubic plan (1.015 s) is 13 % slower than the paper's (0.899 s,
-        # Table 3) and 21 % above the reference: the 15 % bound holds for the quintic only
+        # emtraj's 6-segment cubic plan (0.975 s when written) is slower than the paper's
+        # (0.899 s, Table 3) and 17 % above the reference: the 15 % bound is checked for the
+        # quintic here and for the cubic in test_scara_task3_cubic_within_gap (xfail)
         return
     assert ref.duration >= plan.duration * (1.0 - TOL_SPLINE_GAP), case
 
 
 @pytest.mark.xfail(
-    reason="emtraj's cubic with 6 segments gives 1.015 s on task 3 (the paper's Table 3: 0.899 s); "
-    "the reference (0.805 s) is 21 % below it, outside the brief's 15 %",
+    reason="emtraj's cubic with 6 segments gives 0.975 s on task 3 (the paper's Table 3: 0.899 s); "
+    "the reference (0.805 s) is 17 % below it, outside the brief's 15 %",
     strict=False,
 )
 def test_scara_task3_cubic_within_gap(scara, scara_mu1):
