@@ -88,7 +88,8 @@ def audit_grid(spline: Spline, waypoints: np.ndarray, optimiser_points: int) -> 
     n_uniform = AUDIT_DENSITY * max(optimiser_points - 1, 1) + 1
     taus = [np.linspace(0.0, 1.0, n_uniform), spline.knot_fractions]
     coefficients = np.asarray(spline.coefficients(waypoints))  # (segments, degree + 1, n_joints)
-    for i, (a, b) in enumerate(zip(spline.knot_fractions[:-1], spline.knot_fractions[1:])):
+    knots = spline.knot_fractions
+    for i, (a, b) in enumerate(zip(knots[:-1], knots[1:], strict=True)):
         for j in range(coefficients.shape[2]):
             poly = np.polynomial.Polynomial(coefficients[i, :, j])
             for derivative in (1, 2):

@@ -169,7 +169,7 @@ def parse_joint_values(text: str, what: str, dof: int, names: Sequence[str]) -> 
             + ",".join(["0"] * dof)
         )
     values = []
-    for name, part in zip(names, parts):
+    for name, part in zip(names, parts, strict=True):
         degrees = part.lower().endswith("deg")
         number = part[:-3] if degrees else part
         try:

@@ -1,4 +1,4 @@
-"""DC motors and their amplifiers: the table, and the electrical model of eqs. (3), (4), (7) and (11).
+"""DC motors and their amplifiers: the table, and the electrical model of eqs. (3), (4), (7), (11).
 
 A motor table is a TOML file with one section per URDF joint::
 
@@ -104,7 +104,8 @@ class Motor:
     @property
     def continuous_joint_torque(self) -> float:
         """K·Ī_c·N·η [N·m]: the joint torque the motor sustains continuously."""
-        return self.torque_constant * self.continuous_current * self.gear_ratio * self.gear_efficiency
+        return (self.torque_constant * self.continuous_current * self.gear_ratio
+                * self.gear_efficiency)
 
     @property
     def peak_joint_torque(self) -> float:
@@ -221,7 +222,8 @@ def _motor_from_dict(joint: str, row: Any, source: str) -> Motor:
     }
     if values["gear_efficiency"] is not None and values["gear_efficiency"] > 1.0:
         raise MotorTableError(
-            source, joint, "gear_efficiency", f"got {values['gear_efficiency']}, expected a value in (0, 1]"
+            source, joint, "gear_efficiency",
+            f"got {values['gear_efficiency']}, expected a value in (0, 1]",
         )
     motor_kwargs = {
         "joint": joint,
@@ -256,7 +258,9 @@ def _number(
     if positive and value <= 0:
         raise MotorTableError(source, joint, prefix + name, f"got {value}, expected > 0: {meaning}")
     if value < 0:
-        raise MotorTableError(source, joint, prefix + name, f"got {value}, expected >= 0: {meaning}")
+        raise MotorTableError(
+            source, joint, prefix + name, f"got {value}, expected >= 0: {meaning}"
+        )
     return float(value)
 
 
@@ -308,7 +312,7 @@ class MotorParameters:
 
 
 def motor_current(params: MotorParameters, joint_torque):
-    """I = Γ_m / K = Γ / (N·η·K) [A] (eqs. 3b, 4, 7b); Γ [N·m] is the full joint torque of eq. (5)."""
+    """I = Γ_m / K = Γ / (N·η·K) [A] (eqs. 3b, 4, 7b); Γ [N·m] is the joint torque of eq. (5)."""
     return joint_torque / (params.gear_ratio * params.gear_efficiency * params.torque_constant)
 
 

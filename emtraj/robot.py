@@ -167,7 +167,7 @@ class Robot:
         )
 
     def joint_torque(self, q, qd, qdd) -> np.ndarray:
-        """Γ [N·m] of eq. (5) at NumPy states, shape ``(n_joints,)`` or ``(n_samples, n_joints)``."""
+        """Γ [N·m] of eq. (5) at NumPy states ``(n_joints,)`` or ``(n_samples, n_joints)``."""
         single = np.ndim(q) == 1
         q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
         out = np.asarray(self.joint_torque_function.map(q.shape[0])(q.T, qd.T, qdd.T)).T
@@ -208,14 +208,15 @@ def load_robot(
     names, kinds = _planned_joints(model, urdf_path)
 
     lower, upper = np.full(len(names), -np.inf), np.full(len(names), np.inf)
-    for i, (name, kind) in enumerate(zip(names, kinds)):
+    for i, (name, kind) in enumerate(zip(names, kinds, strict=True)):
         jid = model.getJointId(name)
         iq = model.joints[jid].idx_q
         if kind != "continuous":
             lower[i], upper[i] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
             if not lower[i] < upper[i]:
                 raise RobotDescriptionError(
-                    f"{urdf_path}: joint '{name}': <limit lower upper> gives [{lower[i]}, {upper[i]}]"
+                    f"{urdf_path}: joint '{name}': <limit lower upper> gives "
+                    f"[{lower[i]}, {upper[i]}]"
                     ", expected lower < upper"
                 )
     idx_v = [model.joints[model.getJointId(n)].idx_v for n in names]

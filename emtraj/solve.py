@@ -141,7 +141,7 @@ class Planner:
     # -- the task ------------------------------------------------------------------------------
 
     def check_task(self, start, goal, mu: float, motors: MotorParameters) -> Task:
-        """Validate a task: shapes, joint limits, μ in [0, 1], and that the motors hold both ends."""
+        """Validate a task: shapes, joint limits, μ in [0, 1], and that the motors hold its ends."""
         robot = self.robot
         ends = {}
         for name, value in (("start", start), ("goal", goal)):

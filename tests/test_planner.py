@@ -38,10 +38,10 @@ def test_double_integrator_approaches_bang_bang_from_above(tmp_path):
     # A rest-to-rest spline with zero end accelerations can never reach the bang-bang time;
     # AUDIT slack: the audit admits ratios up to 1 + 1e-3, i.e. T may be up to ~0.05 % short.
     slack = 1.0 - 0.5e-3
-    for segments, duration in zip((2, 4, 8), durations):
+    for segments, duration in zip((2, 4, 8), durations, strict=True):
         assert duration >= bang_bang * slack, f"{segments} segments beat bang-bang: {duration}"
     # More segments, more freedom: T decreases (a 1e-6 s allowance for solver tolerance) ...
-    assert all(a >= b - 1e-6 for a, b in zip(durations, durations[1:])), durations
+    assert all(a >= b - 1e-6 for a, b in zip(durations, durations[1:], strict=False)), durations
     # ... and 8 quintic segments get within 10 % of the bang-bang time (measured: see README).
     assert durations[-1] <= 1.10 * bang_bang, durations
 

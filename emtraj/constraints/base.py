@@ -59,7 +59,7 @@ class Samples:
         return isinstance(self.current, (ca.SX, ca.MX))
 
     def per_joint(self, values) -> Any:
-        """A per-joint column (n_joints,) shaped to divide or multiply a signal (n_joints, n_points)."""
+        """A per-joint column (n_joints,), shaped to scale a signal (n_joints, n_points)."""
         if self.symbolic:
             return ca.repmat(ca.reshape(values, -1, 1), 1, self.current.shape[1])
         return np.asarray(values, dtype=float).reshape(-1, 1)
