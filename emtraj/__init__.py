@@ -21,6 +21,7 @@ from .errors import (
 from .export import load_solution
 from .motors import Amplifier, Motor, MotorParameters, MotorTable, load_motor_table
 from .problem import Task, TrajectoryProblem
+from .reference import ReferenceSolution, reference_solution
 from .robot import Robot, load_robot
 from .solve import Planner, StartingGuess, plan
 from .splines import CubicSpline, QuinticSpline, Spline, make_spline
@@ -41,6 +42,7 @@ __all__ = [
     "MotorTableError",
     "Planner",
     "QuinticSpline",
+    "ReferenceSolution",
     "Robot",
     "RobotDescriptionError",
     "Solution",
@@ -59,4 +61,5 @@ __all__ = [
     "load_robot",
     "make_spline",
     "plan",
+    "reference_solution",
 ]

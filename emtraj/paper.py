@@ -9,7 +9,6 @@ side by side.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -72,7 +71,7 @@ class ReproducedCase:
     cost: float
     duration: float
     solve_time: float
-    """Solver wall time [s] over every start and segment count searched (NLPs already built)."""
+    """Solver wall time [s] over every start, refinement and segment count searched."""
     build_time: float
     """Time [s] spent building NLPs for this case (0 when built for an earlier case)."""
     worst_ratio: float
@@ -101,11 +100,9 @@ def reproduce(
         start, goal = TASKS[task]
         if progress:
             progress(f"task {task}, μ = {mu}, {kind}")
-        started = time.perf_counter()
         solution = planner.plan(
             start, goal, mu=mu, spline=kind, segments=REPRODUCTION_SEGMENTS[kind]
         )
-        elapsed = time.perf_counter() - started
         worst = solution.audit.worst()
         ref_t = ref_j = None
         if reference:
@@ -116,16 +113,12 @@ def reproduce(
         rows.append(ReproducedCase(
             spline=kind, task=task, mu=mu, paper=RESULTS[key], segments=solution.segments,
             cost=solution.cost, duration=solution.duration,
-            solve_time=elapsed - _build_share(solution, elapsed),
-            build_time=_build_share(solution, elapsed), worst_ratio=worst.ratio,
+            solve_time=solution.stats.solve_time, build_time=solution.stats.build_time,
+            worst_ratio=worst.ratio,
             binding=f"{worst.constraint} {worst.joint}", reference_duration=ref_t,
             reference_cost=ref_j,
         ))
     return rows
-
-
-def _build_share(solution, elapsed: float) -> float:
-    return min(solution.stats.build_time, elapsed)
 
 
 def markdown_table(rows: list[ReproducedCase]) -> str:

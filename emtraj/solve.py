@@ -22,7 +22,7 @@ from .errors import InfeasibleTrajectoryError, StaticHoldError, TaskError
 from .motors import MotorParameters, motor_current
 from .problem import RawResult, Task, TrajectoryProblem, default_intervals
 from .robot import Robot
-from .splines import make_spline
+from .splines import SPLINE_KINDS, make_spline
 from .trajectory import Solution, SolverStats
 
 #: Segment counts tried when ``segments=None``: the paper's results use at most 7 control points.
@@ -106,6 +106,12 @@ class Planner:
         :class:`~emtraj.errors.InfeasibleTrajectoryError` when no plan passes the audit.
         """
         motors = motors or self.robot.motor_parameters
+        gear_ratio = self.robot.motor_parameters.gear_ratio
+        if not np.array_equal(np.asarray(motors.gear_ratio), gear_ratio):
+            raise TaskError(
+                "motors= changes the gear ratios, which are part of the mechanical model (the "
+                "reflected inertia J_m·N²); load the robot with the new motor table instead"
+            )
         task = self.check_task(start, goal, mu, motors)
         kind = _check_spline(spline)
         candidates = _segment_candidates(kind, segments)
@@ -331,7 +337,7 @@ def _segment_candidates(kind: str, segments) -> tuple[int, ...]:
     if segments is None:
         return SEGMENT_SEARCH[kind]
     values = (segments,) if isinstance(segments, (int, np.integer)) else tuple(segments)
-    minimum = make_spline(kind, max(SEGMENT_SEARCH[kind][0], 3)).min_segments
+    minimum = SPLINE_KINDS[kind].min_segments
     for value in values:
         if not isinstance(value, (int, np.integer)) or value < minimum:
             raise TaskError(

@@ -152,3 +152,24 @@ def test_bad_tasks_are_refused_with_the_joint_and_value(scara, kwargs, message):
     with pytest.raises(TaskError) as caught:
         emtraj.plan(scara, args.pop("start"), args.pop("goal"), **args)
     assert message in str(caught.value)
+
+
+def test_a_motor_sizing_study_resolves_without_rebuilding(scara):
+    """Stronger motors (more current, same gear) make the move faster, on the same NLP."""
+    import dataclasses
+
+    planner = emtraj.Planner(scara)
+    base = planner.plan(*SCARA_TASK3, mu=1.0, segments=3)
+    stronger = dataclasses.replace(
+        scara.motor_parameters, current_limit=1.5 * scara.motor_parameters.current_limit
+    )
+    faster = planner.plan(*SCARA_TASK3, mu=1.0, segments=3, motors=stronger)
+    assert faster.stats.build_time < 0.05 * base.stats.build_time, faster.stats
+    assert faster.duration < base.duration, (faster.duration, base.duration)
+    assert faster.feasible
+    np.testing.assert_array_equal(faster.motors.current_limit, stronger.current_limit)
+    # The audit holds it to the motors it was planned for, not the shipped ones.
+    assert faster.audit.worst("current").ratio <= 1 + 1e-3
+    with pytest.raises(TaskError, match="changes the gear ratios"):
+        planner.plan(*SCARA_TASK3, segments=3, motors=dataclasses.replace(
+            scara.motor_parameters, gear_ratio=2 * scara.motor_parameters.gear_ratio))
