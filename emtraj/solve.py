@@ -341,7 +341,8 @@ def _segment_candidates(kind: str, segments) -> tuple[int, ...]:
     for value in values:
         if not isinstance(value, (int, np.integer)) or value < minimum:
             raise TaskError(
-                f"a {kind} spline needs at least {minimum} segments (got {value})"
+                f"a {kind} spline needs at least {minimum} segment{'s' * (minimum != 1)} "
+                f"(got {value})"
                 + ("; the cubic adds two extra points next to the ends (Lin, Chang & Luh)"
                    if kind == "cubic" else "")
             )
