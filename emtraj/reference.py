@@ -82,7 +82,7 @@ import numpy as np
 
 from .constraints import DEFAULT_CONSTRAINTS, Constraint, Samples
 from .errors import InfeasibleTrajectoryError, TaskError
-from .motors import MotorParameters, motor_current, motor_current_rate, motor_voltage
+from .motors import MotorParameters
 from .problem import PARAMETER_FIELDS
 from .robot import Robot
 from .solve import CONVERGED, Planner
@@ -326,16 +326,9 @@ class ReferenceProblem:
         k, r, ell, eff = (ca.SX.sym(s, n) for s in ("K", "R", "L", "eta"))
         q, qd, qdd = z[:n], z[n:2 * n] / duration, z[2 * n:] / duration**2
         qddd = w / duration**3
-        params = MotorParameters(
-            gear_ratio=ca.DM(self.robot.motor_parameters.gear_ratio),
-            torque_constant=k, resistance=r, inductance=ell, gear_efficiency=eff,
-            current_limit=None, voltage_limit=None, current_rate_limit=None,
-            continuous_current=None, max_motor_speed=None,
+        tau, current, current_rate, voltage = self.robot.electromechanics_function(
+            q, qd, qdd, qddd, k, r, ell, eff
         )
-        tau, tau_rate = self.robot.joint_torque_rate_function(q, qd, qdd, qddd)
-        current = motor_current(params, tau)
-        current_rate = motor_current_rate(params, tau_rate)
-        voltage = motor_voltage(params, current, current_rate, qd)
         return ca.Function(
             "reference_node", [z, w, duration, k, r, ell, eff],
             [q, qd, qdd, qddd, tau, current, current_rate, voltage],

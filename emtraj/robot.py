@@ -166,6 +166,34 @@ class Robot:
             ["q", "qd", "qdd", "qddd"], ["tau", "tau_rate"],
         )
 
+    @functools.cached_property
+    def electromechanics_function(self) -> ca.Function:
+        """(q, q̇, q̈, q⃛, K, R, L, η) -> (Γ, I, dI/dt, U) at one instant, eqs. (5), (7a), (7b).
+
+        The electrical data K [N·m/A], R [Ω], L [H] and η [-] are inputs, so that an NLP can take
+        them as parameters (motor-sizing studies); the gear ratios are the motor table's.
+        """
+        from .motors import motor_current, motor_current_rate, motor_voltage
+
+        n = self.dof
+        q, qd, qdd, qddd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "qddd"))
+        k, r, ell, eff = (ca.SX.sym(s, n) for s in ("K", "R", "L", "eta"))
+        params = MotorParameters(
+            gear_ratio=ca.DM(self.motor_parameters.gear_ratio),
+            torque_constant=k, resistance=r, inductance=ell, gear_efficiency=eff,
+            current_limit=None, voltage_limit=None, current_rate_limit=None,
+            continuous_current=None, max_motor_speed=None,
+        )
+        tau, tau_rate = self.joint_torque_rate_function(q, qd, qdd, qddd)
+        current = motor_current(params, tau)
+        current_rate = motor_current_rate(params, tau_rate)
+        voltage = motor_voltage(params, current, current_rate, qd)
+        return ca.Function(
+            "electromechanics", [q, qd, qdd, qddd, k, r, ell, eff],
+            [tau, current, current_rate, voltage],
+            ["q", "qd", "qdd", "qddd", "K", "R", "L", "eta"], ["tau", "I", "dI", "U"],
+        )
+
     def joint_torque(self, q, qd, qdd) -> np.ndarray:
         """Γ [N·m] of eq. (5) at NumPy states ``(n_joints,)`` or ``(n_samples, n_joints)``."""
         single = np.ndim(q) == 1

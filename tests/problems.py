@@ -34,7 +34,7 @@ inductance = 0.0
 torque_constant = 1.0
 peak_current = {current}
 continuous_current = 1e6
-max_motor_speed = 1e6
+max_motor_speed = {speed}
 [joints.axis.amplifier]
 max_current = {current}
 max_voltage = 1e9
@@ -43,11 +43,14 @@ max_current_rate = 1e12
 """
 
 
-def double_integrator(folder: Path, current: float) -> Path:
+def double_integrator(folder: Path, current: float, speed: float = 1e6) -> Path:
     """A unit inertia [kg·m²] about a vertical axis, no friction, K = 1 N·m/A, N = 1: the joint
-    torque bound is ``current`` [N·m] and every other limit is out of reach, so the minimum time
-    of a rest-to-rest move of d [rad] is the bang-bang 2·sqrt(d / current)."""
+    torque bound is ``current`` [N·m] and, with the default motor-speed bound ``speed``
+    [rad/s], every other limit is out of reach, so the minimum time of a rest-to-rest move of
+    d [rad] is the bang-bang 2·sqrt(d / current)."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "robot.urdf").write_text(DOUBLE_INTEGRATOR_URDF)
-    (folder / "motors.toml").write_text(DOUBLE_INTEGRATOR_MOTORS.format(current=current))
+    (folder / "motors.toml").write_text(
+        DOUBLE_INTEGRATOR_MOTORS.format(current=current, speed=speed)
+    )
     return folder

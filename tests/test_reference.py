@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from problems import double_integrator
 
 import emtraj
 from emtraj.reference import ReferenceSolution, reference_solution
@@ -45,54 +46,10 @@ TOL_COST = 1e-6
 
 TASK3 = ([0.0, math.pi / 6], [math.pi / 4, 0.0])
 
-UNIT_INERTIA_URDF = """<?xml version="1.0"?>
-<robot name="unit_inertia">
-  <link name="base"/>
-  <link name="arm">
-    <inertial>
-      <origin xyz="0 0 0"/>
-      <mass value="1.0"/>
-      <inertia ixx="1.0" iyy="1.0" izz="1.0" ixy="0" ixz="0" iyz="0"/>
-    </inertial>
-  </link>
-  <joint name="hinge" type="revolute">
-    <parent link="base"/>
-    <child link="arm"/>
-    <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="0 0 1"/>
-    <limit lower="-10" upper="10" velocity="1e6" effort="1e6"/>
-  </joint>
-</robot>
-"""
-
-# K = N = 1 and no friction or rotor inertia: torque = current = q̈ (unit inertia about a
-# vertical axis, so no gravity); only the current bound Ī = a can bind.
-UNIT_MOTOR_TOML = """[joints.hinge]
-gear_ratio = 1.0
-rotor_inertia = 0.0
-coulomb_friction = 0.0
-viscous_friction = 0.0
-resistance = 1e-3
-inductance = 0.0
-torque_constant = 1.0
-peak_current = {a}
-continuous_current = 1e6
-max_motor_speed = {speed}
-
-[joints.hinge.amplifier]
-max_current = {a}
-max_voltage = 1e6
-nominal_voltage = 1e6
-max_current_rate = 1e9
-"""
-
-
 def unit_inertia_robot(folder: Path, a: float, speed: float = 1e6):
-    """The one-joint unit-inertia robot with current (= torque) bound a and motor-speed bound
-    ``speed`` [rad/s]."""
-    (folder / "robot.urdf").write_text(UNIT_INERTIA_URDF)
-    (folder / "motors.toml").write_text(UNIT_MOTOR_TOML.format(a=a, speed=speed))
-    return emtraj.load_robot(folder)
+    """The one-joint unit-inertia robot of tests/problems.py: current (= torque) bound a [A],
+    motor-speed bound ``speed`` [rad/s]."""
+    return emtraj.load_robot(double_integrator(folder, a, speed))
 
 
 @pytest.fixture(scope="module")
