@@ -114,6 +114,8 @@ class Planner:
             )
         task = self.check_task(start, goal, mu, motors)
         kind = _check_spline(spline)
+        if solver not in ("ipopt", "sqp"):
+            raise TaskError(f"unknown solver {solver!r}; use 'ipopt' or 'sqp' (CasADi's sqpmethod)")
         candidates = _segment_candidates(kind, segments)
         best: Solution | None = None
         failures: list[str] = []

@@ -145,6 +145,7 @@ def test_cubic_spline_plans_too(scara):
         ({"spline": "septic"}, "unknown spline kind 'septic'"),
         ({"spline": "cubic", "segments": 2}, "at least 3 segments"),
         ({"segments": 0}, "at least 1 segment (got 0)"),
+        ({"solver": "snopt"}, "unknown solver 'snopt'"),
     ],
 )
 def test_bad_tasks_are_refused_with_the_joint_and_value(scara, kwargs, message):
