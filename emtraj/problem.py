@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .codegen import compiled
 from .constraints import DEFAULT_CONSTRAINTS, Constraint, Samples
-from .motors import MotorParameters, motor_current, motor_current_rate, motor_voltage
+from .motors import MotorParameters
 from .robot import Robot
 from .splines import Spline
 
@@ -38,7 +39,9 @@ PARAMETER_FIELDS = (
 )
 
 
-def time_grid(knot_fractions: np.ndarray, intervals_per_segment: int) -> tuple[np.ndarray, np.ndarray]:
+def time_grid(
+    knot_fractions: np.ndarray, intervals_per_segment: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Grid points τ in normalised time [0, 1] and their quadrature weights.
 
     Each segment is cut into ``intervals_per_segment`` equal intervals (an even number); the
@@ -53,7 +56,7 @@ def time_grid(knot_fractions: np.ndarray, intervals_per_segment: int) -> tuple[n
     simpson[1:-1:2], simpson[2:-1:2] = 4.0, 2.0
     simpson /= 3.0 * m
     taus, weights = [0.0], [0.0]
-    for a, b in zip(knot_fractions[:-1], knot_fractions[1:]):
+    for a, b in zip(knot_fractions[:-1], knot_fractions[1:], strict=True):
         h = b - a
         taus.extend(a + h * np.arange(1, m + 1) / m)
         weights[-1] += h * simpson[0]
@@ -69,7 +72,7 @@ def default_intervals(segments: int, points: int = 64) -> int:
 
 @dataclass(frozen=True)
 class Task:
-    """One point-to-point move: start and goal configurations [rad or m] and the weight μ of eq. (12)."""
+    """One point-to-point move: start and goal [rad or m] and the weight μ of eq. (12)."""
 
     start: np.ndarray
     goal: np.ndarray
@@ -137,23 +140,7 @@ class TrajectoryProblem:
 
     def _electromechanics(self) -> ca.Function:
         """(q, q̇, q̈, q⃛, K, R, L, η) -> (Γ, I, dI/dt, U) at one time, eqs. (5), (7a), (7b)."""
-        n = self.robot.dof
-        q, qd, qdd, qddd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "qddd"))
-        k, r, ell, eff = (ca.SX.sym(s, n) for s in ("K", "R", "L", "eta"))
-        params = MotorParameters(
-            gear_ratio=ca.DM(self.robot.motor_parameters.gear_ratio),
-            torque_constant=k, resistance=r, inductance=ell, gear_efficiency=eff,
-            current_limit=None, voltage_limit=None, current_rate_limit=None,
-            continuous_current=None, max_motor_speed=None,
-        )
-        tau, tau_rate = self.robot.joint_torque_rate_function(q, qd, qdd, qddd)
-        current = motor_current(params, tau)
-        current_rate = motor_current_rate(params, tau_rate)
-        voltage = motor_voltage(params, current, current_rate, qd)
-        return ca.Function(
-            "electromechanics", [q, qd, qdd, qddd, k, r, ell, eff],
-            [tau, current, current_rate, voltage],
-        )
+        return self.robot.electromechanics_function
 
     def _build(self) -> None:
         n, n_wp = self.robot.dof, self.spline.n_waypoints
@@ -162,7 +149,8 @@ class TrajectoryProblem:
         start, goal, mu = ca.MX.sym("start", n), ca.MX.sym("goal", n), ca.MX.sym("mu")
         motor_p = ca.MX.sym("motors", len(PARAMETER_FIELDS) * n)
         fields_ = {name: motor_p[i * n:(i + 1) * n] for i, name in enumerate(PARAMETER_FIELDS)}
-        motors = MotorParameters(gear_ratio=ca.DM(self.robot.motor_parameters.gear_ratio), **fields_)
+        gear_ratio = ca.DM(self.robot.motor_parameters.gear_ratio)
+        motors = MotorParameters(gear_ratio=gear_ratio, **fields_)
 
         # control points (n_waypoints, n): start, free interior points, goal (eq. 13a)
         interior = [ca.reshape(free, self.spline.n_free, n)] if self.spline.n_free else []
@@ -177,6 +165,25 @@ class TrajectoryProblem:
             *(ca.repmat(fields_[f], 1, self.n_points)
               for f in ("torque_constant", "resistance", "inductance", "gear_efficiency")),
         )
+        outer = self._outer(duration, (q, qd, qdd, qddd), (tau, current, current_rate, voltage),
+                            motors, mu)
+        cost, energy, g, lbg, ubg, self.constraint_rows = outer
+
+        self._x = ca.vertcat(duration, free)
+        self._p = ca.vertcat(start, goal, mu, motor_p)
+        self._nlp = {"x": self._x, "p": self._p, "f": cost, "g": ca.vertcat(*g)}
+        self._lbg = np.concatenate(lbg)
+        self._ubg = np.concatenate(ubg)
+        self._energy = ca.Function("energy", [self._x, self._p], [energy])
+        self._kinematics = ca.vertcat(q, qd, qdd, qddd)
+        self._symbols = (duration, free, mu, motors, fields_)
+
+    def _outer(self, duration, kinematics, signals, motors, mu):
+        """J of eq. (12) and the constraint rows of eq. (14) from the sampled signals.
+
+        Returns (cost, energy, g rows, lbg, ubg, constraint rows)."""
+        q, qd, qdd, qddd = kinematics
+        tau, current, current_rate, voltage = signals
         samples = Samples(
             duration=duration, q=q, qd=qd, qdd=qdd, qddd=qddd, torque=tau, current=current,
             current_rate=current_rate, voltage=voltage, weights=self.weights,
@@ -188,7 +195,7 @@ class TrajectoryProblem:
         energy = duration * ca.sum1(samples.mean(power * power))
         cost = mu * duration + (1 - mu) * energy
 
-        g, lbg, ubg, self.constraint_rows = [], [], [], []
+        g, lbg, ubg, rows = [], [], [], []
         offset = 0
         for c in self.constraints:
             ratio = c.ratio(samples)
@@ -198,15 +205,98 @@ class TrajectoryProblem:
                 g.append(row)
                 lbg.append(np.full(row.shape[0], c.lower))
                 ubg.append(np.full(row.shape[0], c.upper))
-                self.constraint_rows.append((c.name, int(j), offset, offset + row.shape[0]))
+                rows.append((c.name, int(j), offset, offset + row.shape[0]))
                 offset += row.shape[0]
+        return cost, energy, g, lbg, ubg, rows
 
-        self._x = ca.vertcat(duration, free)
-        self._p = ca.vertcat(start, goal, mu, motor_p)
-        self._nlp = {"x": self._x, "p": self._p, "f": cost, "g": ca.vertcat(*g)}
-        self._lbg = np.concatenate(lbg)
-        self._ubg = np.concatenate(ubg)
-        self._energy = ca.Function("energy", [self._x, self._p], [energy])
+    def _exact_derivatives(self) -> dict[str, ca.Function]:
+        """IPOPT's ``hess_lag`` and ``jac_g``: the exact Lagrangian Hessian and constraint
+        Jacobian, built through the grid points' small dense blocks.
+
+        CasADi's own Hessian of the mapped electromechanics colours the whole (dense) Hessian
+        in x and pushes every colour through the dynamics at every grid point: its cost grows
+        with joints × segments. Here the chain rule is split where the NLP is structured:
+        with z_k = (q, q̇, q̈, q⃛) at grid point k and Y_k = em(z_k) (Γ, I, dI/dt, U),
+
+            ∇²L = ∇²_x L(x, Ȳ + J̄ (z(x) − z̄))  +  Σ_k ∂z_kᵀ ∇²_z (w_kᵀ em)(z̄_k) ∂z_k,
+
+        where J̄_k = ∂em/∂z and w_k = ∂L/∂Y_k at the current point; the first term involves only
+        the cheap outer functions (spline evaluation, ratios, the cost), the second the per-point
+        Jacobian and Hessian of em, SX functions of 4n inputs evaluated once per grid point
+        (compiled to C by :func:`compiled` when a compiler is found). The constraint Jacobian is
+        that of g(x, Ȳ + J̄ (z(x) − z̄)). Both equal CasADi's own derivatives of the NLP to
+        rounding; only the number of operations changes.
+        """
+        n, n_pts = self.robot.dof, self.n_points
+        nz = 4 * n
+        duration, free, mu, motors, fields_ = self._symbols
+        em = self._electromechanics()
+        z, w = ca.SX.sym("z", nz), ca.SX.sym("w", nz)
+        electrical = [ca.SX.sym(s, n) for s in ("K", "R", "L", "eta")]
+        y = ca.vertcat(*em(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], *electrical))
+        em_jac = ca.Function("em_jac", [z, *electrical], [y, ca.jacobian(y, z)], {"cse": True})
+        em_hess = ca.Function(
+            "em_hess", [z, w, *electrical], [ca.hessian(ca.dot(w, y), z)[0]], {"cse": True}
+        )
+        jac_block, hess_block = em_jac.sparsity_out(1), em_hess.sparsity_out(0)
+        em_jac, em_hess = compiled([em_jac, em_hess])
+        jac_map = em_jac.map(n_pts, "serial")
+        hess_map = em_hess.map(n_pts, "serial")
+
+        # The outer Lagrangian with the signals Y as free symbols.
+        signals = [ca.MX.sym(s, n, n_pts) for s in ("tau", "I", "dI", "U")]
+        kin = ca.vertsplit(self._kinematics, [0, n, 2 * n, 3 * n, 4 * n])
+        cost, _, g, *_ = self._outer(duration, kin, signals, motors, mu)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", sum(r.shape[0] for r in g))
+        lagrangian = lam_f * cost + ca.dot(lam_g, ca.vertcat(*g))
+        gradient = ca.vertcat(*(ca.gradient(lagrangian, s) for s in signals))
+        outer = ca.Function("outer_lagrangian", [self._x, self._p, lam_f, lam_g, *signals],
+                            [lagrangian, gradient])
+        outer_g = ca.Function("outer_constraints", [self._x, self._p, *signals], [ca.vertcat(*g)])
+        kinematics = ca.Function("kinematics", [self._x, self._p], [self._kinematics])
+        electrical_p = [ca.repmat(fields_[f], 1, n_pts) for f in
+                        ("torque_constant", "resistance", "inductance", "gear_efficiency")]
+        electrical_fn = ca.Function("electrical", [self._p], electrical_p)
+
+        nx, np_ = self._x.shape[0], self._p.shape[0]
+        x, p = ca.MX.sym("x", nx), ca.MX.sym("p", np_)
+        lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", lam_g.shape[0])
+        x_lin = ca.MX.sym("x_lin", nx)
+        z_bar = ca.MX.sym("z_bar", nz, n_pts)
+        y_bar = ca.MX.sym("y_bar", nz, n_pts)
+        jac_cat = ca.MX.sym("jac", ca.repmat(jac_block, 1, n_pts))
+        hess_cat = ca.MX.sym("hess", ca.repmat(hess_block, 1, n_pts))
+        jac_diag = ca.sparsity_cast(jac_cat, ca.diagcat(*[jac_block] * n_pts))
+        hess_diag = ca.sparsity_cast(hess_cat, ca.diagcat(*[hess_block] * n_pts))
+
+        # The signals linearised at z̄: exact first derivatives through the per-point Jacobians.
+        z_lin = ca.vec(kinematics(x_lin, p) - z_bar)
+        y_lin = y_bar + ca.reshape(ca.mtimes(jac_diag, z_lin), nz, n_pts)
+        y_lin = ca.vertsplit(y_lin, [0, n, 2 * n, 3 * n, 4 * n])
+        g_lin = outer_g(x_lin, p, *y_lin)
+        jac_chain = ca.Function("constraint_jacobian_chain", [x_lin, p, z_bar, y_bar, jac_cat],
+                                [g_lin, ca.jacobian(g_lin, x_lin)])
+        # first term of the Hessian: the outer Lagrangian of the linearised signals
+        s_lin = outer(x_lin, p, lf, lg, *y_lin)[0]
+        h_outer = ca.hessian(s_lin, x_lin)[0]
+        # second term: Σ_k ∂z_kᵀ H_k ∂z_k
+        dz = ca.jacobian(ca.vec(kinematics(x_lin, p)), x_lin)
+        h_inner = ca.mtimes([dz.T, hess_diag, dz])
+        chain = ca.Function("lagrangian_hessian_chain",
+                            [x_lin, p, lf, lg, z_bar, y_bar, jac_cat, hess_cat],
+                            [h_outer + h_inner])
+
+        z_now = kinematics(x, p)
+        elec = electrical_fn(p)
+        y_now, jac_now = jac_map(z_now, *elec)
+        w_now = outer(x, p, lf, lg, *ca.vertsplit(y_now, [0, n, 2 * n, 3 * n, 4 * n]))[1]
+        hess_now = hess_map(z_now, w_now, *elec)
+        hessian = chain(x, p, lf, lg, z_now, y_now, jac_now, hess_now)
+        hess_lag = ca.Function("nlp_hess_l", [x, p, lf, lg], [ca.triu(hessian)],
+                               ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        jac_g = ca.Function("nlp_jac_g", [x, p], jac_chain(x, p, z_now, y_now, jac_now),
+                            ["x", "p"], ["g", "jac_g_x"])
+        return {"hess_lag": hess_lag, "jac_g": jac_g}
 
     # -- solving ---------------------------------------------------------------------------------
 
@@ -237,6 +327,13 @@ class TrajectoryProblem:
             else:
                 raise ValueError(f"unknown solver {method!r}; use 'ipopt' or 'sqp'")
             started = time.perf_counter()
+            if not expand and method == "ipopt":
+                # The structured exact derivatives (see _exact_derivatives), and the METIS
+                # ordering: MUMPS's default ordering of these KKT systems (thousands of
+                # constraint rows, dense in the few variables) costs 3-4x more per iteration.
+                # (sqpmethod takes no jac_g; it needs few iterations and is left as it was.)
+                options.update(self._exact_derivatives())
+                options["ipopt"]["mumps_pivot_order"] = 5
             plugin = "ipopt" if method == "ipopt" else "sqpmethod"
             self._solvers[method] = ca.nlpsol(f"emtraj_{method}", plugin, self._nlp, options)
             self.build_time += time.perf_counter() - started
@@ -274,7 +371,8 @@ class TrajectoryProblem:
         constraint's bounds on the grid, after an audit found it exceeded between grid points.
         """
         solver = self.solver(method)
-        x0 = np.concatenate([[initial_duration], np.asarray(initial_free_points, float).ravel(order="F")])
+        free = np.asarray(initial_free_points, float).ravel(order="F")
+        x0 = np.concatenate([[initial_duration], free])
         lbx = np.full(x0.shape, -np.inf)
         ubx = np.full(x0.shape, np.inf)
         lbx[0], ubx[0] = self.duration_bounds
