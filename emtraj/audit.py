@@ -16,7 +16,7 @@ import numpy as np
 from .constraints import DEFAULT_CONSTRAINTS, Constraint, Samples
 from .motors import MotorParameters
 from .robot import Robot
-from .splines import Spline
+from .splines import Spline, left_of_knots
 from .trajectory import TrajectorySamples, evaluate_signals
 
 #: A ratio to a limit up to 1 + this counts as within the limit (the optimiser's tolerance on
@@ -83,10 +83,10 @@ class Audit:
 
 
 def audit_grid(spline: Spline, waypoints: np.ndarray, optimiser_points: int) -> np.ndarray:
-    """Normalised times τ in [0, 1]: uniform, AUDIT_DENSITY× the optimiser's, plus the knots
-    and every root of p' and p'' inside each segment (the exact extrema of q and q̇)."""
+    """Normalised times τ in [0, 1]: uniform, AUDIT_DENSITY× the optimiser's, plus both sides of
+    every knot and every root of p' and p'' inside each segment (the exact extrema of q and q̇)."""
     n_uniform = AUDIT_DENSITY * max(optimiser_points - 1, 1) + 1
-    taus = [np.linspace(0.0, 1.0, n_uniform), spline.knot_fractions]
+    taus = [np.linspace(0.0, 1.0, n_uniform), spline.knot_fractions, left_of_knots(spline)]
     coefficients = np.asarray(spline.coefficients(waypoints))  # (segments, degree + 1, n_joints)
     knots = spline.knot_fractions
     for i, (a, b) in enumerate(zip(knots[:-1], knots[1:], strict=True)):

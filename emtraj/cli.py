@@ -32,6 +32,10 @@ EXAMPLES = {
 }
 
 
+#: The highest controller rate [Hz] the CSV export accepts (10 µs samples).
+MAX_RATE_HZ = 1e5
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but bad usage is one line on stderr and exit status 2."""
 
@@ -204,12 +208,17 @@ def _plan(args) -> int:
     for option in ("csv", "json", "plot", "binding_plot"):
         if getattr(args, option):
             _writable(getattr(args, option), "--" + option.replace("_", "-"))
-    if args.plot and not args.plot.lower().endswith((".png", ".svg")):
-        raise TaskError(f"--plot {args.plot}: expected a .png or .svg file name")
+    for option in ("plot", "binding_plot"):
+        path = getattr(args, option)
+        if path and not path.lower().endswith((".png", ".svg")):
+            flag = "--" + option.replace("_", "-")
+            raise TaskError(f"{flag} {path}: expected a .png or .svg file name")
     if not 0.0 <= args.mu <= 1.0:
         raise TaskError(f"--mu {args.mu}: μ must be in [0, 1] (eq. 12)")
-    if not args.rate > 0:
-        raise TaskError(f"--rate {args.rate}: expected a positive rate in Hz")
+    if not 0 < args.rate <= MAX_RATE_HZ:
+        raise TaskError(f"--rate {args.rate}: expected a rate in (0, {MAX_RATE_HZ:g}] Hz")
+    if not 0.01 < args.max_duration < math.inf:
+        raise TaskError(f"--max-duration {args.max_duration}: expected a finite bound > 0.01 s")
     robot = load_robot(args.robot, motors=args.motors)
     if args.task is not None:
         if args.start or args.goal:

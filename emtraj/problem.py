@@ -22,7 +22,7 @@ from .codegen import compiled
 from .constraints import DEFAULT_CONSTRAINTS, Constraint, Samples
 from .motors import MotorParameters
 from .robot import Robot
-from .splines import Spline
+from .splines import Spline, left_of_knots
 
 #: The motor fields that are NLP parameters (the gear ratio and rotor inertia are part of the
 #: mechanical model and fixed when the problem is built).
@@ -116,7 +116,9 @@ class TrajectoryProblem:
         started = time.perf_counter()
         self.robot.require_motors()
         tau, weights = time_grid(self.spline.knot_fractions, self.intervals_per_segment)
-        extra = np.setdiff1d(np.asarray(self.extra_points, dtype=float), tau)
+        # Constrain both sides of each knot (the cubic's jerk, so its voltage, jumps there).
+        extra = np.concatenate([np.asarray(self.extra_points, float), left_of_knots(self.spline)])
+        extra = np.setdiff1d(extra, tau)
         order = np.argsort(np.concatenate([tau, extra]), kind="stable")
         self.tau = np.concatenate([tau, extra])[order]
         self.weights = np.concatenate([weights, np.zeros(len(extra))])[order]

@@ -65,9 +65,14 @@ class Planner:
         duration_bounds: tuple[float, float] = (0.01, 60.0),
     ):
         robot.require_motors()
+        low, high = (float(b) for b in duration_bounds)
+        if not 0 < low < high < np.inf:
+            raise TaskError(
+                f"duration bounds {duration_bounds}: expected 0 < lower < upper < inf [s]"
+            )
         self.robot = robot
         self.constraints = tuple(constraints)
-        self.duration_bounds = duration_bounds
+        self.duration_bounds = (low, high)
         self._problems: dict[tuple, TrajectoryProblem] = {}
 
     def problem(
@@ -77,6 +82,9 @@ class Planner:
         """The NLP for a spline kind, number of segments and grid, built on first use."""
         key = (spline, segments, intervals_per_segment, extra_points)
         if key not in self._problems:
+            if extra_points:  # task-specific: keep only the latest such refinement
+                for old in [k for k in self._problems if k[3]]:
+                    del self._problems[old]
             self._problems[key] = TrajectoryProblem(
                 self.robot, make_spline(spline, segments), intervals_per_segment, extra_points,
                 self.constraints, self.duration_bounds,
@@ -168,8 +176,10 @@ class Planner:
                         f"[{robot.lower[j]:.6g}, {robot.upper[j]:.6g}] (eq. 14a)"
                     )
             ends[name] = array
-        if not (isinstance(mu, (int, float)) and 0.0 <= mu <= 1.0):
-            raise TaskError(f"μ must be in [0, 1] (eq. 12), got {mu}")
+        if isinstance(mu, bool) or not (isinstance(mu, (int, float)) and 0.0 <= mu <= 1.0):
+            raise TaskError(f"μ must be in [0, 1] (eq. 12), got {mu!r}")
+        if np.allclose(ends["start"], ends["goal"], rtol=0.0, atol=1e-12):
+            raise TaskError("the start and the goal are the same configuration: nothing to plan")
         for name, q in ends.items():
             self._check_static_hold(name, q, motors)
         return Task(start=ends["start"], goal=ends["goal"], mu=float(mu))
@@ -202,9 +212,11 @@ class Planner:
             converged = [r for r in results if r.status in CONVERGED]
             if not converged:
                 statuses = ", ".join(sorted({r.status for r in results}))
+                what = (f"{len(results)} starting guesses" if not refinements
+                        else f"the {len(results)} re-solves after grid refinement {refinements}")
                 raise InfeasibleTrajectoryError(
-                    f"the {solver} solver did not converge from any of {len(results)} starting "
-                    f"guesses on a grid of {problem.n_points} points (status {statuses})"
+                    f"the {solver} solver did not converge from {what} on a grid of "
+                    f"{problem.n_points} points (status {statuses})"
                 )
             audited = sorted(
                 (self._audit(problem, task, r, motors) + (r,) for r in converged),

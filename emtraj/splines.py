@@ -578,6 +578,17 @@ class CubicSpline(Spline):
         return (1, self.segments - 1)
 
 
+#: How far before an interior knot [normalised time] a grid point reads the left segment's
+#: limit: the cubic's jerk (and so dI/dt and the voltage's L·dI/dt) jumps at its knots, and
+#: :meth:`Spline.basis` at a knot reads the right segment only.
+KNOT_LEFT_LIMIT = 1e-9
+
+
+def left_of_knots(spline: Spline) -> np.ndarray:
+    """Points just before every interior knot, where the left segment's values are read."""
+    return spline.knot_fractions[1:-1] - KNOT_LEFT_LIMIT
+
+
 #: The spline kinds :func:`make_spline` knows.
 SPLINE_KINDS: dict[str, type[Spline]] = {"quintic": QuinticSpline, "cubic": CubicSpline}
 

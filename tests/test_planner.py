@@ -129,6 +129,12 @@ def test_the_nlp_is_built_once_and_resolved(scara):
 def test_cubic_spline_plans_too(scara):
     solution = emtraj.plan(scara, *SCARA_TASK3, mu=1.0, spline="cubic", segments=6)
     assert solution.feasible
+    # The cubic's jerk, hence dI/dt and the voltage, jumps at its knots: the audit must see the
+    # left side of every knot too (read here 1e-7 s before it, from the left segment).
+    voltage_limit = scara.motor_parameters.voltage_limit
+    left = solution.evaluate(solution.knots[1:-1] - 1e-7)
+    worst_left = np.max(np.abs(left.voltage) / voltage_limit)
+    assert solution.audit.worst("voltage").ratio >= worst_left - 1e-6, worst_left
     assert solution.control_points.shape == (7, 2)
     # The paper's cubic with 6 segments reached 0.899 s (Table 3); ours, audited on the dense
     # grid, 0.973 s (see the README's reproduction table): within 10 % of the paper's.
@@ -146,6 +152,8 @@ def test_cubic_spline_plans_too(scara):
         ({"spline": "cubic", "segments": 2}, "at least 3 segments"),
         ({"segments": 0}, "at least 1 segment (got 0)"),
         ({"solver": "snopt"}, "unknown solver 'snopt'"),
+        ({"goal": [0.0, 0.0]}, "the start and the goal are the same"),
+        ({"mu": True}, "μ must be in [0, 1]"),
     ],
 )
 def test_bad_tasks_are_refused_with_the_joint_and_value(scara, kwargs, message):
