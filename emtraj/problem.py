@@ -39,6 +39,11 @@ PARAMETER_FIELDS = (
 )
 
 
+#: The motor parameters the electro-mechanical model reads (in the order of
+#: :attr:`Robot.electromechanics_function`'s inputs K, R, L, η).
+ELECTRICAL_FIELDS = ("torque_constant", "resistance", "inductance", "gear_efficiency")
+
+
 def time_grid(
     knot_fractions: np.ndarray, intervals_per_segment: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -140,10 +145,6 @@ class TrajectoryProblem:
 
     # -- building --------------------------------------------------------------------------------
 
-    def _electromechanics(self) -> ca.Function:
-        """(q, q̇, q̈, q⃛, K, R, L, η) -> (Γ, I, dI/dt, U) at one time, eqs. (5), (7a), (7b)."""
-        return self.robot.electromechanics_function
-
     def _build(self) -> None:
         n, n_wp = self.robot.dof, self.spline.n_waypoints
         duration = ca.MX.sym("T")
@@ -161,22 +162,20 @@ class TrajectoryProblem:
         q, qd, qdd, qddd = (
             ca.mtimes(ca.DM(self.bases[k]), waypoints).T / duration**k for k in range(4)
         )
-        em = self._electromechanics().map(self.n_points, "serial")
+        em = self.robot.electromechanics_function.map(self.n_points, "serial")
         tau, current, current_rate, voltage = em(
             q, qd, qdd, qddd,
-            *(ca.repmat(fields_[f], 1, self.n_points)
-              for f in ("torque_constant", "resistance", "inductance", "gear_efficiency")),
+            *(ca.repmat(fields_[f], 1, self.n_points) for f in ELECTRICAL_FIELDS),
         )
         outer = self._outer(duration, (q, qd, qdd, qddd), (tau, current, current_rate, voltage),
                             motors, mu)
-        cost, energy, g, lbg, ubg, self.constraint_rows = outer
+        cost, _, g, lbg, ubg, self.constraint_rows = outer
 
         self._x = ca.vertcat(duration, free)
         self._p = ca.vertcat(start, goal, mu, motor_p)
         self._nlp = {"x": self._x, "p": self._p, "f": cost, "g": ca.vertcat(*g)}
         self._lbg = np.concatenate(lbg)
         self._ubg = np.concatenate(ubg)
-        self._energy = ca.Function("energy", [self._x, self._p], [energy])
         self._kinematics = ca.vertcat(q, qd, qdd, qddd)
         self._symbols = (duration, free, mu, motors, fields_)
 
@@ -232,7 +231,7 @@ class TrajectoryProblem:
         n, n_pts = self.robot.dof, self.n_points
         nz = 4 * n
         duration, free, mu, motors, fields_ = self._symbols
-        em = self._electromechanics()
+        em = self.robot.electromechanics_function
         z, w = ca.SX.sym("z", nz), ca.SX.sym("w", nz)
         electrical = [ca.SX.sym(s, n) for s in ("K", "R", "L", "eta")]
         y = ca.vertcat(*em(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], *electrical))
@@ -256,8 +255,7 @@ class TrajectoryProblem:
                             [lagrangian, gradient])
         outer_g = ca.Function("outer_constraints", [self._x, self._p, *signals], [ca.vertcat(*g)])
         kinematics = ca.Function("kinematics", [self._x, self._p], [self._kinematics])
-        electrical_p = [ca.repmat(fields_[f], 1, n_pts) for f in
-                        ("torque_constant", "resistance", "inductance", "gear_efficiency")]
+        electrical_p = [ca.repmat(fields_[f], 1, n_pts) for f in ELECTRICAL_FIELDS]
         electrical_fn = ca.Function("electrical", [self._p], electrical_p)
 
         nx, np_ = self._x.shape[0], self._p.shape[0]
