@@ -5,6 +5,9 @@ on the UR5 and Panda tables (I_p / I_c = 17/8 A and 7.25/5.5 A). On the SCARA th
 is void: Table 1's I_c exceeds I_bar, so both cases are the same problem.
 
     PYTHONPATH=. python benchmarks/continuous_vs_short_term.py [--segments 3] [--robots ur5,panda]
+        [--workers 2]
+
+Each move is its own two-candidate study, so the limits printed are that move's.
 """
 
 from __future__ import annotations
@@ -12,7 +15,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import time
 from pathlib import Path
+from typing import Any
 
 from emtraj.design import Candidate, DesignTask, Study
 from emtraj.robot import load_robot
@@ -20,10 +25,13 @@ from emtraj.robot import load_robot
 #: The robot folders of this checkout (not those of another installed copy of emtraj).
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 
-#: Moves against gravity where the current bound binds, not the motor speed (short lifts of a
-#: loaded arm). The long moves this script measured first ran at the motor-speed bound in both
+#: A move: its name, start and goal joint positions [rad, m].
+Move = tuple[str, tuple[float, ...], tuple[float, ...]]
+
+#: Moves against gravity where the current bound binds, not the motor speed alone (short lifts
+#: of a loaded arm). The long moves this script measured first ran at the motor-speed bound in both
 #: ranges (0 % gain): the current range cannot matter where the speed binds.
-MOVES = {
+MOVES: dict[str, list[Move]] = {
     "ur5": [
         ("fold", (0.0, -1.4, 2.4, -1.57, -1.57, 0.0), (0.5, -0.9, 1.9, -1.57, -1.57, 0.0)),
         ("lift", (0.0, -0.3, 0.3, -1.57, -1.57, 0.0), (0.0, -0.9, 0.9, -1.57, -1.57, 0.0)),
@@ -38,38 +46,66 @@ MOVES = {
 }
 
 
+#: The limit families whose worst ratio is reported; a ratio within 1e-3 of 1 (the audit's
+#: feasibility tolerance) counts as binding.
+FAMILIES = ("position", "motor_speed", "current", "voltage", "current_rate", "rms_current")
+BINDING = 0.999
+
+
+def binding(row: dict[str, Any]) -> str:
+    """The limits a study row reaches (ratio >= BINDING), with their joints."""
+    hits = [f"{c} ({row[f'worst.{c}.joint']})" for c in FAMILIES
+            if float(row[f"worst.{c}"]) >= BINDING]
+    return ", ".join(hits) or "none"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--segments", type=int, default=3)
     parser.add_argument("--robots", default="ur5,panda", help="comma-separated (default both)")
     parser.add_argument("--workers", type=int, default=1)
     args = parser.parse_args()
-    print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; quintic, "
-          f"{args.segments} segments, mu = 1")
+    print(f"{os.cpu_count()} cores, load average {_load()}; quintic, {args.segments} segments, "
+          f"mu = 1; one study per move (two candidates), so the limits are per move")
+    started = time.perf_counter()
     for name in args.robots.split(","):
-        moves = MOVES[name]
         robot = load_robot(ROBOTS / name)
-        table = robot.motors.motors
+        table = robot.require_motors().motors
         continuous = tuple(dataclasses.replace(m, peak_current=m.continuous_current)
                            for m in table)
         candidates = [Candidate("short-term + RMS", table),
                       Candidate("continuous only", continuous)]
-        tasks = tuple(DesignTask(label, start, goal) for label, start, goal in moves)
-        study = Study(robot, tasks, candidates, segments=args.segments, max_duration=20.0,
-                      warm_start="off")
-        result = study.run(None, workers=args.workers, progress=False)
-        rows = {r["candidate"]: r for r in result.rows}
         print(f"\n{name}")
-        print(f"  {'move':<6}{'continuous T_f [s]':>20}{'short-term+RMS T_f [s]':>24}"
+        print(f"  {'move':<6}{'short-term+RMS T_f [s]':>24}{'continuous T_f [s]':>20}"
               f"{'gain [%]':>10}")
-        for label, _, _ in moves:
-            cont = rows["continuous only"][f"{label}.T_f_s"]
-            short = rows["short-term + RMS"][f"{label}.T_f_s"]
-            print(f"  {label:<6}{cont:>20.4f}{short:>24.4f}{100 * (cont - short) / cont:>10.1f}")
-        for cand, row in rows.items():
-            binding = ", ".join(f"{c} {row[f'worst.{c}']:.3f} ({row[f'worst.{c}.joint']})"
-                                for c in ("motor_speed", "current", "voltage", "rms_current"))
-            print(f"  {cand}: {row['status']} {row['reason'][:120]}  worst ratios: {binding}")
+        details = []
+        for label, start, goal in MOVES[name]:
+            study = Study(robot, (DesignTask(label, start, goal),), candidates,
+                          segments=args.segments, max_duration=20.0, warm_start="off")
+            rows = {r["candidate"]: r for r in
+                    study.run(None, workers=args.workers, progress=False).rows}
+            short, cont = rows["short-term + RMS"], rows["continuous only"]
+            if short["status"] == cont["status"] == "feasible":
+                t_s, t_c = short[f"{label}.T_f_s"], cont[f"{label}.T_f_s"]
+                print(f"  {label:<6}{t_s:>24.4f}{t_c:>20.4f}{100 * (t_c - t_s) / t_c:>10.1f}")
+            else:
+                print(f"  {label:<6} short-term+RMS {short['status']}, continuous "
+                      f"{cont['status']}: no gain")
+            for cand, row in rows.items():
+                if row["status"] != "feasible":
+                    details.append(f"  {label} {cand}: {row['status']}: {row['reason']}")
+                    continue
+                ratios = ", ".join(f"{c} {float(row[f'worst.{c}']):.3f} "
+                                   f"({row[f'worst.{c}.joint']})" for c in FAMILIES)
+                details.append(f"  {label} {cand}: binding {binding(row)}; worst ratios: "
+                               f"{ratios}")
+        print("\n".join(details))
+    print(f"\nwall time {time.perf_counter() - started:.0f} s, load average {_load()}")
+
+
+def _load() -> str:
+    """The 1, 5 and 15 minute load averages."""
+    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 if __name__ == "__main__":
