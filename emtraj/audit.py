@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .constraints import DEFAULT_CONSTRAINTS, Constraint, Samples
+from .constraints.base import FEASIBILITY_TOLERANCE
 from .errors import TaskError
 from .friction import EXACT, REST_TOLERANCE, FrictionModel
 from .grids import trapezoid_weights
@@ -32,10 +33,6 @@ from .motors import MotorParameters
 from .ocp import electrical_energy, objective
 from .robot import Robot
 from .signals import Signals, evaluate_signals
-
-#: A ratio to a limit up to 1 + this counts as within the limit (the optimiser's tolerance on
-#: its own grid is 1e-8; the rest is what the grid cannot see between its points).
-FEASIBILITY_TOLERANCE = 1e-3
 
 #: Uniform audit points of a trajectory that names no audit times of its own.
 AUDIT_POINTS = 2001
@@ -58,11 +55,14 @@ class LimitCheck:
     """When it is reached [s] (T_f for quantities over the whole move)."""
     over_the_move: bool = False
     """True for a quantity of the whole move (the RMS current), not of one instant."""
+    tolerance: float = FEASIBILITY_TOLERANCE
+    """The ratio may exceed 1 by this much [-] (the constraint's
+    :attr:`~emtraj.constraints.Constraint.tolerance`: 1e-9 for the position, eq. 14a)."""
 
     @property
     def violated(self) -> bool:
-        """True when the ratio exceeds 1 + :data:`FEASIBILITY_TOLERANCE`."""
-        return self.ratio > 1.0 + FEASIBILITY_TOLERANCE
+        """True when the ratio exceeds 1 + :attr:`tolerance`."""
+        return self.ratio > 1.0 + self.tolerance
 
 
 @dataclass(frozen=True)
@@ -268,6 +268,7 @@ def audit_trajectory(
                 constraint=c.name, equation=c.equation, joint=robot.joint_names[j],
                 ratio=float(family.ratio[k, j]),
                 time=float(t[-1] if c.over_the_move else t[k]), over_the_move=c.over_the_move,
+                tolerance=float(c.tolerance),
             ))
     energy = float(electrical_energy(samples))
     cost = float(objective(mu, samples.duration, energy))

@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from .audit import Audit, audit_trajectory
+from .adaptive import DEFAULT_MAX_SEGMENTS, DEFAULT_TOLERANCE, AdaptiveOptions, plan_adaptive
+from .audit import Audit, audit_trajectory, constraint_ratios, trajectory_samples
 from .binding import BindingSpan, binding_spans
 from .budget import check_nlp, memory_limit, nlp_bytes
 from .constraints import DEFAULT_CONSTRAINTS, Constraint
@@ -27,16 +28,28 @@ from .errors import InfeasibleTrajectoryError, TaskError
 from .friction import EXACT, FrictionModel
 from .grids import audit_grid, default_intervals
 from .motors import MotorParameters
-from .ocp import DURATION_BOUNDS, OnProblem, OptimalControlProblem, Task, estimate_duration
+from .ocp import (
+    DURATION_BOUNDS,
+    OnProblem,
+    OptimalControlProblem,
+    Task,
+    estimate_duration,
+    local_tightening,
+)
 from .ocp.options import check_solver, derivative_mode
 from .progress import ProgressCallback, report, reporting
 from .robot import Robot
-from .splines import SPLINE_KINDS, make_spline
+from .splines import SPLINE_KINDS, Spline, make_spline
 from .trajectory import Solution, SolverStats
 from .transcription import RawResult, SplineTranscription
 
-#: Segment counts tried when ``segments=None``: the paper's results use at most 7 control points.
+#: Segment counts of the paper's families searched for ``emtraj reproduce``-style studies (pass
+#: them as ``segments=``): the paper's results use at most 7 control points.
 SEGMENT_SEARCH = {"quintic": (2, 3, 4, 5, 6), "cubic": (3, 4, 5, 6, 7)}
+
+#: The adaptive strategy solves its first level from this many of the starting guesses (the
+#: minimum-jerk ones of :data:`DEFAULT_STARTS`); later levels start from the previous level.
+ADAPTIVE_STARTS = 2
 
 #: IPOPT / sqpmethod return statuses taken as converged.
 CONVERGED = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"}
@@ -104,6 +117,8 @@ class Planner(OnProblem):
             TaskError: Bad bounds on T_f.
         """
         self.ocp = OptimalControlProblem(robot, tuple(constraints), duration_bounds)
+        self._instant_ocp = OptimalControlProblem(
+            robot, tuple(c for c in constraints if not c.over_the_move), duration_bounds)
         self.audit_friction = audit_friction
         self._problems: dict[tuple, SplineTranscription] = {}
 
@@ -117,16 +132,33 @@ class Planner(OnProblem):
         extra_points: tuple[float, ...] = (),
     ) -> SplineTranscription:
         """The NLP for a spline kind, number of segments and grid, built on first use."""
-        key = (spline, segments, intervals_per_segment, extra_points)
+        return self.family_problem(make_spline(spline, segments), intervals_per_segment,
+                                   extra_points)
+
+    def family_problem(
+        self, spline: Spline, intervals_per_segment: int, extra_points: tuple[float, ...] = (),
+        *, means: bool = True,
+    ) -> SplineTranscription:
+        """The NLP for a spline family and grid, built on first use; ``means=False`` leaves the
+        limits over the whole move (eq. 14f) out of it.
+
+        The paper's uniform families are kept for the next tasks; task-specific NLPs (extra
+        grid points, adaptive B-spline families) only the latest :data:`TASK_PROBLEMS`.
+        """
+        family = (spline.kind, tuple(spline.knot_fractions.tolist()),
+                  tuple(np.atleast_1d(getattr(spline, "continuity", ())).tolist()),
+                  spline.degree)
+        key = (family, intervals_per_segment, tuple(extra_points), means)
         if key not in self._problems:
-            report("nlp", f"building the NLP: {spline} spline, {segments} segments, "
+            report("nlp", f"building the NLP: {spline} family, {spline.segments} segments, "
                    f"{intervals_per_segment} intervals per segment"
                    + (f", {len(extra_points)} extra points" if extra_points else ""))
-            if extra_points:  # task-specific: keep only the latest such refinement
-                for old in [k for k in self._problems if k[3]]:
-                    del self._problems[old]
+            specific = [k for k in self._problems if k[2] or k[0][0] not in SPLINE_KINDS]
+            for old in specific[:max(0, len(specific) - TASK_PROBLEMS + 1)]:
+                del self._problems[old]
+            ocp = self.ocp if means else self._instant_ocp
             self._problems[key] = SplineTranscription(
-                self.ocp, make_spline(spline, segments), intervals_per_segment, extra_points,
+                ocp, spline, intervals_per_segment, extra_points,
             )
         return self._problems[key]
 
@@ -146,16 +178,24 @@ class Planner(OnProblem):
         progress: ProgressCallback | None = None,
         derivatives: str = "auto",
         solver_options: Mapping[str, Any] | None = None,
+        tolerance: float = DEFAULT_TOLERANCE,
+        max_segments: int = DEFAULT_MAX_SEGMENTS,
+        time_budget: float | None = None,
     ) -> Solution:
         """The optimal trajectory from ``start`` to ``goal`` [rad or m] (eqs. 12–15).
+
+        Without ``segments`` the plan is adaptive (:mod:`emtraj.adaptive`): a C2 quintic
+        B-spline refined where the limits switch until J improves by less than ``tolerance``,
+        whatever ``spline`` says. With ``segments`` it is the paper's family ``spline`` on
+        uniform knots (what ``emtraj reproduce`` plans).
 
         Args:
             start: q(0) [rad or m], one value per joint.
             goal: q(T_f) [rad or m].
             mu: μ of eq. (12) in [0, 1]; 1 is minimum time.
-            spline: ``"quintic"`` or ``"cubic"`` (eq. 15).
-            segments: The number of spline segments l, a list of them to search, or None for
-                :data:`SEGMENT_SEARCH`; the plan with the lowest audited J is kept.
+            spline: ``"quintic"`` or ``"cubic"`` (eq. 15), with ``segments``.
+            segments: The number of spline segments l of the paper's family, or a list of them
+                to search (the plan with the lowest audited J is kept), or None: adaptive.
             intervals_per_segment: Grid intervals per segment (default: about 64 points).
             solver: ``"ipopt"`` or ``"sqp"`` (CasADi's sqpmethod).
             starts: The starting guesses.
@@ -168,6 +208,12 @@ class Planner(OnProblem):
                 (:func:`emtraj.ocp.options.derivative_mode`).
             solver_options: CasADi ``nlpsol`` options merged over emtraj's defaults, e.g.
                 ``{"ipopt": {"max_wall_time": 10.0}}`` (:mod:`emtraj.ocp.options`).
+            tolerance: Adaptive only: the relative improvement of J below which refinement
+                stops (> 0).
+            max_segments: Adaptive only: the segment budget.
+            time_budget: Adaptive only: no new level starts after this many seconds. When a
+                budget stops the refinement first, the best audited plan is returned with
+                ``metadata["tolerance_reached"]`` False.
 
         Raises:
             TaskError: A bad task or option.
@@ -175,19 +221,30 @@ class Planner(OnProblem):
                 every run's status.
         """
         with reporting(progress):
+            adaptive = None if segments is not None else AdaptiveOptions(
+                tolerance=tolerance, max_segments=max_segments, time_budget=time_budget)
             return self._plan(start, goal, mu, spline, segments, intervals_per_segment, solver,
-                              starts, motors, max_refinements, derivatives, solver_options)
+                              starts, motors, max_refinements, derivatives, solver_options,
+                              adaptive)
 
     def _plan(
         self, start: Any, goal: Any, mu: float, spline: str,
         segments: int | Sequence[int] | None, intervals_per_segment: int | None, solver: str,
         starts: Sequence[StartingGuess], motors: MotorParameters | None, max_refinements: int,
         derivatives: str, solver_options: Mapping[str, Any] | None,
+        adaptive: AdaptiveOptions | None,
     ) -> Solution:
         motors = self.ocp.motors(motors)
         task = self.check_task(start, goal, mu, motors)
         kind = _check_spline(spline)
         derivative_mode(derivatives, check_solver(solver), self.robot.dof)
+        if adaptive is not None:
+            adaptive.check()
+            return plan_adaptive(
+                self, task, motors, options=adaptive, starts=starts[:ADAPTIVE_STARTS],
+                solver=solver, max_refinements=max_refinements, derivatives=derivatives,
+                solver_options=solver_options,
+            )
         candidates = _segment_candidates(kind, segments)
         for l_segments in candidates:  # before building anything
             self.check_memory(kind, l_segments, intervals_per_segment)
@@ -276,19 +333,80 @@ class Planner(OnProblem):
         starts: Sequence[StartingGuess], motors: MotorParameters, max_refinements: int,
         derivatives: str, solver_options: Mapping[str, Any] | None,
     ) -> Solution:
+        spline = make_spline(kind, l_segments)
+        guesses = [self.starting_guess(spline, task, motors, s, i) for i, s in enumerate(starts)]
+        return self.solve_family(
+            task, spline, intervals, guesses, solver=solver, motors=motors,
+            max_refinements=max_refinements, derivatives=derivatives,
+            solver_options=solver_options,
+        )
+
+    def solve_family(
+        self,
+        task: Task,
+        spline: Spline,
+        intervals: int,
+        guesses: Sequence[tuple[float, np.ndarray]],
+        *,
+        solver: str = "ipopt",
+        motors: MotorParameters | None = None,
+        max_refinements: int = 6,
+        derivatives: str = "auto",
+        solver_options: Mapping[str, Any] | None = None,
+        tightening: str = "constraint",
+        lazy_means: bool = False,
+        duration_bounds: tuple[float, float] | None = None,
+    ) -> Solution:
+        """The best audited plan of one spline family, from the starting guesses.
+
+        Every guess is solved; every converged run is audited densely; when none passes, the
+        limits the audit found exceeded are tightened on the grid and the two best runs re-solved
+        from where they ended, up to ``max_refinements`` times.
+
+        Args:
+            task: The checked task (:meth:`check_task`).
+            spline: The spline family (a paper's family or a
+                :class:`~emtraj.bspline.BSplineFamily`).
+            intervals: Grid intervals per segment (an even number).
+            guesses: (T_f [s], free control points (n_free, n_joints) [rad or m]) to start from.
+            solver: ``"ipopt"`` or ``"sqp"``.
+            motors: Motor data (default: the robot's).
+            max_refinements: Audit failures to repair before giving up.
+            derivatives: As in :meth:`plan`.
+            solver_options: As in :meth:`plan`.
+            tightening: ``"constraint"``: a violated limit is tightened by the ratio found for
+                the whole move, one factor per constraint and joint, and every
+                :data:`REFINE_AFTER` rounds grid points are added where it was exceeded;
+                ``"local"``: each grid row is tightened by the ratio found next to it
+                (:func:`emtraj.ocp.local_tightening`), on the same grid.
+            lazy_means: Leave the limits over the whole move (the RMS current, eq. 14f) out of
+                the NLP until the audit finds one above :data:`MEANS_ACTIVE_RATIO` of its
+                bound (they are always audited): each couples every control point, which makes
+                the Hessian dense and its symbolic build slow.
+            duration_bounds: Bounds on T_f [s] for these solves (default: the planner's).
+
+        Raises:
+            InfeasibleTrajectoryError: No run converged, or none passed the audit after the
+                refinements.
+        """
+        motors = self.ocp.motors(motors)
+        if tightening not in ("constraint", "local"):
+            raise TaskError(f"unknown tightening {tightening!r}; use 'constraint' or 'local'")
         how: dict[str, Any] = {"method": solver, "motors": motors, "derivatives": derivatives,
-               "solver_options": solver_options}
-        problem, build_time = self._problem_timed(kind, l_segments, intervals, (), how)
-        guesses = [self.starting_guess(problem, task, motors, s, i) for i, s in enumerate(starts)]
+                               "solver_options": solver_options,
+                               "duration_bounds": duration_bounds}
+        means = not lazy_means
+        problem, build_time = self._problem_timed(spline, intervals, (), means, how)
         results = []
         for i, (duration, free) in enumerate(guesses):
-            report("start", f"{l_segments} segments: start {i + 1} of {len(guesses)} "
-                   f"({starts[i].shape}, T_f ≈ {duration:.3g} s)", i / len(guesses))
+            report("start", f"{spline.segments} segments: start {i + 1} of {len(guesses)} "
+                   f"(T_f ≈ {duration:.3g} s)", i / len(guesses))
             results.append(problem.solve(task, duration, free, start_index=i, **how))
         statuses = [r.status for r in results]
         solve_time = sum(r.solve_time for r in results)
         refinements = 0
         backoff: dict[tuple[str, int], float] = {}
+        row_scale: np.ndarray | None = None
         best_audit: Audit | None = None
         while True:
             converged = [r for r in results if r.status in CONVERGED]
@@ -305,9 +423,22 @@ class Planner(OnProblem):
                 (self._audit(problem, task, r, motors) + (r,) for r in converged),
                 key=lambda a: a[0].cost,
             )
+            if not means and any(c.over_the_move and c.ratio > MEANS_ACTIVE_RATIO
+                                 for a in audited for c in a[0].checks):
+                # a limit over the whole move comes near its bound: put it into the NLP
+                means = True
+                problem, seconds = self._problem_timed(spline, intervals, (), means, how)
+                build_time += seconds
+                row_scale = None
+                results = [problem.solve(task, r.duration, r.free_points,
+                                         start_index=r.start_index, **how)
+                           for *_, r in audited[:2]]
+                statuses.extend(r.status for r in results)
+                solve_time += sum(r.solve_time for r in results)
+                continue
             feasible = [a for a in audited if a[0].feasible]
             if feasible:
-                audit, waypoints, result = feasible[0]
+                audit, waypoints, _, result = feasible[0]
                 break
             audit = best_audit = audited[0][0]
             if refinements >= max_refinements:
@@ -319,25 +450,30 @@ class Planner(OnProblem):
                     "refinements",
                     best_audit=audit, statuses=statuses,
                 )
-            # The limits were exceeded between grid points: tighten those limits on the grid by
-            # what the audit found (cheap: the NLP is kept), and after REFINE_AFTER such rounds
-            # also add grid points where they were exceeded (a new NLP).
             refinements += 1
             worst = audit.violations[0]
-            report("refine", f"{l_segments} segments: refinement {refinements} of at most "
+            report("refine", f"{spline.segments} segments: refinement {refinements} of at most "
                    f"{max_refinements} ({worst.constraint} of joint '{worst.joint}' exceeded by "
                    f"{100 * (worst.ratio - 1):.2f} % between grid points)")
-            for check in audit.violations:
-                key = (check.constraint, self.robot.joint_names.index(check.joint))
-                backoff[key] = backoff.get(key, 1.0) * (1.0 - BACKOFF_MARGIN) / check.ratio
-            if refinements % REFINE_AFTER == 0:
-                extra = _points_near_violations(audit, problem, audited[0][2].duration)
-                problem, seconds = self._problem_timed(kind, l_segments, intervals, extra, how)
-                build_time += seconds
+            if tightening == "local":
+                scale = self._local_scale(problem, audited[0][2], audited[0][3].duration,
+                                          motors)
+                row_scale = scale if row_scale is None else row_scale * scale
+            else:
+                # The limits were exceeded between grid points: tighten those limits on the
+                # grid by what the audit found (cheap: the NLP is kept), and after REFINE_AFTER
+                # such rounds also add grid points where they were exceeded (a new NLP).
+                for check in audit.violations:
+                    key = (check.constraint, self.robot.joint_names.index(check.joint))
+                    backoff[key] = backoff.get(key, 1.0) * (1.0 - BACKOFF_MARGIN) / check.ratio
+                if refinements % REFINE_AFTER == 0:
+                    extra = _points_near_violations(audit, problem, audited[0][3].duration)
+                    problem, seconds = self._problem_timed(spline, intervals, extra, means, how)
+                    build_time += seconds
             results = [
                 problem.solve(task, r.duration, r.free_points, start_index=r.start_index,
-                              backoff=backoff, **how)
-                for _, _, r in audited[:2]
+                              backoff=backoff, row_scale=row_scale, **how)
+                for *_, r in audited[:2]
             ]
             statuses.extend(r.status for r in results)
             solve_time += sum(r.solve_time for r in results)
@@ -347,20 +483,34 @@ class Planner(OnProblem):
             grid_points=problem.n_points, refinements=refinements,
         )
         return Solution(
-            robot=self.robot, spline_kind=kind, knot_fractions=problem.spline.knot_fractions.copy(),
+            robot=self.robot, spline_kind=spline.kind,
+            knot_fractions=problem.spline.knot_fractions.copy(),
             waypoints=waypoints, duration=result.duration, cost=audit.cost, mu=task.mu,
             motors=motors, audit=audit, stats=stats, energy=audit.energy,
             metadata={"optimiser_cost": result.cost, "start_index": result.start_index},
             constraints=self.constraints, binding=_binding(problem, result, task, motors),
+            family=spline if spline.kind not in SPLINE_KINDS else None,
         )
 
+    def _local_scale(
+        self, problem: SplineTranscription, kinematics: dict[str, np.ndarray], duration: float,
+        motors: MotorParameters,
+    ) -> np.ndarray:
+        """Per-row tightening factors from a dense audit's kinematics (``tightening="local"``)."""
+        samples = trajectory_samples(self.robot, kinematics, motors, friction=self.audit_friction)
+        ratios = {r.constraint.name: r.ratio
+                  for r in constraint_ratios(samples, problem.constraints)}
+        tolerance = min(c.tolerance for c in problem.constraints)
+        return local_tightening(problem.blocks, problem.tau, kinematics["t"] / duration, ratios,
+                                tolerance, BACKOFF_MARGIN)
+
     def _problem_timed(
-        self, kind: str, l_segments: int, intervals: int, extra: tuple[float, ...],
+        self, spline: Spline, intervals: int, extra: tuple[float, ...], means: bool,
         how: Mapping[str, Any],
     ) -> tuple[SplineTranscription, float]:
         """The problem with its solver, and the seconds spent building them now (0 if cached)."""
         started = time.perf_counter()
-        problem = self.problem(kind, l_segments, intervals, extra)
+        problem = self.family_problem(spline, intervals, extra, means=means)
         problem.solver(how["method"], derivatives=how["derivatives"],
                        options=how["solver_options"])
         return problem, time.perf_counter() - started
@@ -368,8 +518,8 @@ class Planner(OnProblem):
     def _audit(
         self, problem: SplineTranscription, task: Task, result: RawResult,
         motors: MotorParameters,
-    ) -> tuple[Audit, np.ndarray]:
-        waypoints = _waypoints(task, result.free_points)
+    ) -> tuple[Audit, np.ndarray, dict[str, np.ndarray]]:
+        waypoints = _waypoints(task, result.free_points, self.robot)
         spline, duration = problem.spline, result.duration
         t = audit_grid(spline, waypoints, problem.n_points) * duration
         kinematics = {"t": t} | {
@@ -378,16 +528,18 @@ class Planner(OnProblem):
         }
         audit = audit_trajectory(self.robot, kinematics, motors, self.constraints, mu=task.mu,
                                  friction=self.audit_friction)
-        return audit, waypoints
+        return audit, waypoints, kinematics
 
     def starting_guess(
-        self, problem: SplineTranscription, task: Task, motors: MotorParameters,
+        self, spline: Spline | SplineTranscription, task: Task, motors: MotorParameters,
         start: StartingGuess, index: int,
     ) -> tuple[float, np.ndarray]:
         """T_f [s] and the free control points (n_free, n_joints) [rad or m] of one starting
-        guess (``index`` seeds the ``"perturbed"`` shape).
+        guess for a spline family (or an NLP's) (``index`` seeds the ``"perturbed"`` shape).
         """
-        fractions = problem.spline.waypoint_fractions[1:-1]
+        if isinstance(spline, SplineTranscription):
+            spline = spline.spline
+        fractions = spline.waypoint_fractions[1:-1]
         if start.shape == "given" and start.duration is not None and start.control_points:
             given = np.asarray(start.control_points, dtype=float)
             at = np.asarray(start.fractions, dtype=float)
@@ -411,6 +563,13 @@ class Planner(OnProblem):
 #: After an audit failure a violated limit is tightened on the grid by the ratio found, and by
 #: this much more [-].
 BACKOFF_MARGIN = 2e-4
+
+#: With ``lazy_means``, a limit over the whole move (the RMS current) whose audited ratio
+#: exceeds this joins the NLP [-].
+MEANS_ACTIVE_RATIO = 0.97
+
+#: Task-specific NLPs (extra grid points, adaptive families) a planner keeps.
+TASK_PROBLEMS = 3
 
 #: Every this many refinements, grid points are also added where the limits were exceeded.
 REFINE_AFTER = 3
@@ -445,8 +604,12 @@ def _binding(problem: SplineTranscription, result: RawResult, task: Task,
     )
 
 
-def _waypoints(task: Task, free: np.ndarray) -> np.ndarray:
-    return np.vstack([task.start, np.asarray(free).reshape(-1, len(task.start)), task.goal])
+def _waypoints(task: Task, free: np.ndarray, robot: Robot) -> np.ndarray:
+    """Start, free control points, goal; the free ones clipped onto the joint stops, which the
+    solver keeps only to its bound tolerance (a B-spline then lies within the stops exactly).
+    """
+    free = np.clip(np.asarray(free).reshape(-1, len(task.start)), robot.lower, robot.upper)
+    return np.vstack([task.start, free, task.goal])
 
 
 def _check_spline(kind: str) -> str:
@@ -483,7 +646,10 @@ def planner_for(robot: Robot) -> Planner:
 
 def plan(robot: Robot, start: Any, goal: Any, *, mu: float = 1.0, spline: str = "quintic",
          segments: int | Sequence[int] | None = None, **options: Any) -> Solution:
-    """Plan an optimal point-to-point trajectory (eqs. 12–15); see :meth:`Planner.plan`."""
+    """Plan an optimal point-to-point trajectory (eqs. 12–15); see :meth:`Planner.plan`.
+
+    Without ``segments``: the adaptive B-spline strategy (:mod:`emtraj.adaptive`).
+    """
     return planner_for(robot).plan(start, goal, mu=mu, spline=spline, segments=segments, **options)
 
 

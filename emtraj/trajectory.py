@@ -51,7 +51,8 @@ class SolverStats:
     refinements: int = 0
     """How often the grid was refined after a failed dense audit."""
     segments_tried: int = 1
-    """How many segment counts the planner searched (the times above cover them all)."""
+    """How many segment counts (or adaptive refinement levels) the planner solved (the times
+    above cover them all)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,10 +89,16 @@ class Solution:
     """The limits that set the plan: every constraint family, joint and time span active with a
     non-zero multiplier at the optimiser's solution (:mod:`emtraj.binding`); empty when the
     solver gave no multipliers."""
+    family: Spline | None = None
+    """The spline family itself when ``spline_kind`` and ``knot_fractions`` do not determine it
+    (the adaptive planner's :class:`~emtraj.bspline.BSplineFamily`: degree and continuities);
+    None for the paper's families."""
 
     @functools.cached_property
     def spline(self) -> Spline:
         """The spline family of the plan."""
+        if self.family is not None:
+            return self.family
         return make_spline(self.spline_kind, len(self.knot_fractions) - 1, self.knot_fractions)
 
     @property

@@ -20,6 +20,11 @@ import numpy as np
 
 from ..signals import Signals
 
+#: A ratio to a limit up to 1 + this counts as within the limit (the optimiser's tolerance on
+#: its own grid is 1e-8; the rest is what the grid cannot see between its points). A
+#: constraint may set its own (:attr:`Constraint.tolerance`).
+FEASIBILITY_TOLERANCE = 1e-3
+
 
 @dataclass(frozen=True)
 class Samples:
@@ -148,6 +153,8 @@ class Constraint(ABC):
     #: The NLP keeps lower <= ratio <= upper.
     lower: float = -1.0
     upper: float = 1.0
+    #: The audit passes a ratio up to 1 + this [-].
+    tolerance: float = FEASIBILITY_TOLERANCE
 
     @property
     def title(self) -> str:

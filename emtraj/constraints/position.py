@@ -8,6 +8,9 @@ import numpy as np
 
 from .base import Constraint, Samples
 
+#: The audit's tolerance on the position ratio (eq. 14a) [-]: rounding only.
+POSITION_TOLERANCE = 1e-9
+
 
 class JointPosition(Constraint):
     """(2q − (q̄ + q_)) / (q̄ − q_) in [−1, 1]: ±1 at the mechanical stops (eq. 14a).
@@ -20,6 +23,10 @@ class JointPosition(Constraint):
     description = "joint position within its stops, as a fraction of the half range"
     label = "position"
     formula = "|q − q_mid| / half range, q_mid = (q_max + q_min)/2"
+    #: A mechanical stop is not a thermal or electrical rating: the audit, which finds the
+    #: extrema of the polynomial position in closed form, passes no plan past it beyond
+    #: rounding [-].
+    tolerance = POSITION_TOLERANCE
 
     def ratio(self, s: Samples) -> Any:
         """See :meth:`Constraint.ratio`."""

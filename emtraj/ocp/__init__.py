@@ -12,7 +12,7 @@ from .cost import electrical_energy, electrical_integrand, objective
 from .options import merged
 from .parameters import ELECTRICAL_FIELDS, PARAMETER_FIELDS, ParameterLayout, ParameterSymbols
 from .problem import OnProblem, OptimalControlProblem
-from .rows import RowBlock, RowBuilder, tightened
+from .rows import RowBlock, RowBuilder, local_tightening, tightened
 from .task import (
     DURATION_BOUNDS,
     Task,
@@ -41,5 +41,6 @@ __all__ = [
     "estimate_duration",
     "merged",
     "objective",
+    "local_tightening",
     "tightened",
 ]

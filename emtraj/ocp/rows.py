@@ -95,3 +95,45 @@ def tightened(
         lbg[block.first:block.last] *= factor
         ubg[block.first:block.last] *= factor
     return lbg, ubg
+
+
+def local_tightening(
+    blocks: Sequence[RowBlock], grid: np.ndarray, dense: np.ndarray,
+    ratios: dict[str, np.ndarray], tolerance: float, margin: float,
+) -> np.ndarray:
+    """Factors <= 1, one per row of g, that tighten each grid row only where the dense audit
+    found its limit exceeded next to it.
+
+    A violated limit of one joint tightened by one factor over the whole move
+    (:func:`tightened`) also lowers it where it binds elsewhere, and costs T_f; when the
+    violation is a narrow peak between two grid points, only those points need a lower bound.
+    Here the rows of a block of ``kind == "grid"`` at the grid points ``grid`` (normalised
+    time, one row per point) are scaled by ``(1 - margin) / ratio²`` where ``ratio`` is the
+    largest ratio the audit found at ``dense`` points (normalised time) between a row's two
+    neighbouring grid points, and exceeds ``1 + tolerance / 2``; a one-row block (a limit over
+    the whole move, the RMS current) by its audited ratio. ``ratios`` maps a constraint's name
+    to its audited |ratio| (n_dense, n_joints), or (1, n_joints) over the move. The square
+    overshoots the ratio found, so that a peak whose height moves with the bound is caught in
+    fewer re-solves.
+    """
+    size = max((b.last for b in blocks), default=0)
+    scale = np.ones(size)
+    right = np.clip(np.searchsorted(grid, dense), 0, grid.size - 1)
+    left = np.maximum(right - 1, 0)
+    for block in blocks:
+        if block.constraint not in ratios or block.joint < 0:
+            continue
+        ratio = ratios[block.constraint][:, block.joint]
+        rows = block.last - block.first
+        if rows == 1:
+            local = np.array([float(ratio.max())])
+        elif block.kind == "grid" and rows == grid.size:
+            local = np.zeros(rows)
+            np.maximum.at(local, left, ratio)
+            np.maximum.at(local, right, ratio)
+        else:
+            continue
+        over = local > 1.0 + 0.5 * tolerance
+        scale[block.first:block.last] = np.where(
+            over, (1.0 - margin) / np.maximum(local, 1.0) ** 2, 1.0)
+    return scale

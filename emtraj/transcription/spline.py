@@ -242,18 +242,27 @@ class SplineTranscription(OnProblem):
         """The parameter vector of a task and motor data (the robot's by default)."""
         return self.layout.pack(task, motors or self.robot.motor_parameters)
 
-    def bounds(self, backoff: dict[tuple[str, int], float] | None = None) -> dict[str, np.ndarray]:
+    def bounds(
+        self, backoff: dict[tuple[str, int], float] | None = None,
+        row_scale: np.ndarray | None = None,
+        duration_bounds: tuple[float, float] | None = None,
+    ) -> dict[str, np.ndarray]:
         """``lbx``, ``ubx``, ``lbg``, ``ubg``: T_f within its bounds, the free control points
-        within the joint stops (eq. 14a), every constraint row tightened by ``backoff``.
+        within the joint stops (eq. 14a), every constraint row tightened by ``backoff`` (per
+        constraint and joint) and by ``row_scale`` (per row of g, factors <= 1; see
+        :func:`emtraj.ocp.rows.local_tightening`); ``duration_bounds`` [s] replace the
+        problem's bounds on T_f for this solve.
         """
         size = 1 + self.n_free
         lbx, ubx = np.full(size, -np.inf), np.full(size, np.inf)
-        lbx[0], ubx[0] = self.duration_bounds
+        lbx[0], ubx[0] = duration_bounds or self.duration_bounds
         n_free = self.spline.n_free
         for j in range(self.robot.dof):
             lbx[1 + j * n_free:1 + (j + 1) * n_free] = self.robot.lower[j]
             ubx[1 + j * n_free:1 + (j + 1) * n_free] = self.robot.upper[j]
         lbg, ubg = tightened(self._blocks, self._lbg, self._ubg, backoff or {})
+        if row_scale is not None:
+            lbg, ubg = lbg * row_scale, ubg * row_scale
         return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
     def solve(
@@ -268,16 +277,19 @@ class SplineTranscription(OnProblem):
         backoff: dict[tuple[str, int], float] | None = None,
         derivatives: str = "auto",
         solver_options: Mapping[str, Any] | None = None,
+        row_scale: np.ndarray | None = None,
+        duration_bounds: tuple[float, float] | None = None,
     ) -> RawResult:
         """Run the solver once from one starting guess.
 
         ``backoff`` maps (constraint name, joint index) to a factor <= 1 that tightens that
-        constraint's bounds on the grid, after an audit found it exceeded between grid points.
+        constraint's bounds on the grid, after an audit found it exceeded between grid points;
+        ``row_scale`` and ``duration_bounds`` as in :meth:`bounds`.
         """
         solver = self.solver(method, derivatives=derivatives, options=solver_options)
         free = np.asarray(initial_free_points, float).ravel(order="F")
         x0 = np.concatenate([[initial_duration], free])
-        bounds = self.bounds(backoff)
+        bounds = self.bounds(backoff, row_scale, duration_bounds)
         started = time.perf_counter()
         try:
             out = solver(x0=x0, p=self.parameters(task, motors), **bounds)

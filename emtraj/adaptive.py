@@ -1,0 +1,317 @@
+"""The adaptive strategy: a B-spline family that grows where the motors switch (issue 10).
+
+The paper's families (a C4 quintic or C2 cubic on a few uniform knots) cannot follow the
+minimum-time optimum of an electro-mechanical arm: it is bang-bang in current, with ramps of a
+few ms under the current-rate bound (eq. 14e) and arcs on the voltage bound (eq. 14c). This
+strategy plans with a :class:`~emtraj.bspline.BSplineFamily` (by default a quintic that is only
+C2 at its breakpoints, so that jerk, current rate and voltage may jump) and refines it by
+levels, each solved and audited by :meth:`emtraj.solve.Planner.solve_family` like a fixed family:
+
+1. level 0: :attr:`AdaptiveOptions.initial_segments` uniform spans, solved from the planner's
+   starting guesses, the best plan that passes the dense audit kept;
+2. each next level splits, at its middle, every span in which a limit of eq. (14) changes
+   activity (a joint's ratio to its current, voltage or current-rate bound crosses
+   :data:`ACTIVE_RATIO`), or where the audit found a joint's largest ratio, and which is longer
+   than :data:`MIN_SPAN_SECONDS` (the longest first, within the segment budget);
+3. the new level is warm-started from the last: the old trajectory *is* a member of the new
+   family (inserting breakpoints of the same continuity only enlarges a B-spline space, Boehm
+   1980), so :meth:`BSplineFamily.project` gives its control points exactly, with the same T_f;
+   only that one start is solved, with at most :data:`REFINED_MAX_ITER` IPOPT iterations;
+4. it stops at the first level whose audited J of eq. (12) improves on the best so far by less
+   than the tolerance (relative), or when the segment or time budget is reached, and returns
+   the best audited plan of all levels: never worse than level 0.
+
+Audit failures within a level are repaired by row-local tightening (``tightening="local"``:
+only the grid rows next to where a limit was exceeded), and the limits over the whole move (the
+RMS current) join the NLP only when the audit finds them near their bound (``lazy_means``).
+
+Minimum time (μ = 1) has many optima: joints that do not set T_f may move anyhow. A second stage
+(:data:`SECOND_STAGE_TOLERANCE`) then keeps T_f within that fraction of the first stage's and
+minimises the electrical energy of eq. (12) (μ = 0) on the best level's family, so that idle
+joints stay still unless moving them shortens the move.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .bspline import MIN_CONTINUITY, BSplineFamily
+from .errors import InfeasibleTrajectoryError, TaskError
+from .motors import MotorParameters
+from .ocp import Task
+from .ocp.options import merged
+from .progress import report
+from .trajectory import Solution
+
+if TYPE_CHECKING:  # annotations only: emtraj.solve imports this module
+    from .solve import Planner, StartingGuess
+
+#: A joint's ratio to its current, voltage or current-rate limit above this counts as the
+#: limit being active [-]; a span in which activity changes is split.
+ACTIVE_RATIO = 0.98
+
+#: Spans shorter than this [s] are not split further (the SCARA's current ramps take 1–2 ms).
+MIN_SPAN_SECONDS = 2.5e-4
+
+#: The limits whose switches drive the refinement (eq. 14b, c, e).
+SWITCHING_LIMITS = ("current", "voltage", "current_rate")
+
+#: IPOPT iterations allowed at a refined level (it starts from the previous level's optimum).
+REFINED_MAX_ITER = 300
+
+#: The second stage at μ = 1 keeps T_f within this fraction above the first stage's [-].
+SECOND_STAGE_TOLERANCE = 1e-3
+
+#: How far [-] the solver may leave the second stage's bound on T_f (its bound relaxation).
+DURATION_BOUND_SLACK = 1e-7
+
+#: The default relative improvement of J below which refinement stops [-].
+DEFAULT_TOLERANCE = 2e-3
+
+#: The default segment budget.
+DEFAULT_MAX_SEGMENTS = 48
+
+
+@dataclass(frozen=True)
+class AdaptiveOptions:
+    """How the adaptive strategy starts, refines and stops."""
+
+    tolerance: float = DEFAULT_TOLERANCE
+    """Stop at the first level whose J improves by less than this fraction [-]."""
+    max_segments: int = DEFAULT_MAX_SEGMENTS
+    """Segment budget: no level has more spans."""
+    time_budget: float | None = None
+    """Wall-time budget [s]: no new level starts after it (None: no budget)."""
+    degree: int = 5
+    """Degree of the B-spline family (3 .. 7)."""
+    continuity: int = MIN_CONTINUITY
+    """Continuity order at every breakpoint (2 .. degree - 1); 2 lets the current rate jump."""
+    initial_segments: int = 8
+    """Uniform spans of level 0."""
+    max_levels: int = 8
+    """Levels after level 0."""
+    points_per_segment: int = 4
+    """Intervals of the optimiser's grid per span (an even number) ..."""
+    min_points: int = 64
+    """... and at least about this many grid points in all."""
+    second_stage: bool = True
+    """At μ = 1, minimise the energy with T_f within :data:`SECOND_STAGE_TOLERANCE`."""
+
+    def check(self) -> None:
+        """Raise TaskError naming the option that is out of range."""
+        tol = self.tolerance
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (
+            math.isfinite(tol) and tol > 0.0
+        ):
+            raise TaskError(
+                f"tolerance {tol!r}: the refinement tolerance must be a finite positive "
+                "fraction (e.g. 0.002 for 0.2 %); 0 or less can never be reached"
+            )
+        if isinstance(self.max_segments, bool) or not isinstance(self.max_segments, int) or (
+            self.max_segments < self.initial_segments
+        ):
+            raise TaskError(
+                f"max_segments {self.max_segments!r}: the segment budget must be an integer "
+                f">= {self.initial_segments} (the spans of the first level)"
+            )
+        budget = self.time_budget
+        if budget is not None and (
+            isinstance(budget, bool) or not isinstance(budget, (int, float))
+            or not (math.isfinite(budget) and budget > 0.0)
+        ):
+            raise TaskError(f"time_budget {budget!r}: must be a finite positive number of s")
+
+
+@dataclass(frozen=True)
+class RefinementLevel:
+    """One level of the refinement: its family and what it gave."""
+
+    segments: int
+    cost: float
+    """Audited J of eq. (12) [s] (inf when no plan passed the audit)."""
+    duration: float
+    """T_f [s] of that plan (nan when none)."""
+    feasible: bool
+    solve_time: float
+    """Solver wall time [s] of the level."""
+    build_time: float
+    """NLP and solver build time [s] of the level."""
+
+
+def plan_adaptive(
+    planner: Planner,
+    task: Task,
+    motors: MotorParameters,
+    *,
+    options: AdaptiveOptions,
+    starts: Sequence[StartingGuess],
+    solver: str = "ipopt",
+    max_refinements: int = 6,
+    derivatives: str = "auto",
+    solver_options: Mapping[str, Any] | None = None,
+) -> Solution:
+    """The best audited plan of a checked task over refinement levels (module docstring).
+
+    The returned :class:`~emtraj.Solution` has ``spline_kind = "bspline"`` and its family;
+    ``metadata`` holds ``"levels"`` (one dict per :class:`RefinementLevel`),
+    ``"tolerance"``, ``"tolerance_reached"`` (False when a budget stopped the refinement
+    first) and ``"stopped_by"`` (``"tolerance"``, ``"max_segments"``, ``"time_budget"``,
+    ``"levels"`` or ``"no_split"``), and at μ = 1 ``"second_stage"``.
+
+    Raises:
+        TaskError: An option out of range.
+        InfeasibleTrajectoryError: Level 0 gives no plan that passes the audit.
+    """
+    options.check()
+    started = time.perf_counter()
+    family = BSplineFamily.uniform(options.initial_segments, options.degree, options.continuity)
+    guesses = [planner.starting_guess(family, task, motors, s, i) for i, s in enumerate(starts)]
+    common: dict[str, Any] = {"solver": solver, "motors": motors, "derivatives": derivatives,
+                              "max_refinements": max_refinements, "tightening": "local",
+                              "lazy_means": True}
+    refined_options = (merged({"ipopt": {"max_iter": REFINED_MAX_ITER}}, solver_options)
+                       if solver == "ipopt" else solver_options)
+    levels: list[RefinementLevel] = []
+    best: Solution | None = None
+    stopped_by = "levels"
+    for level in range(options.max_levels + 1):
+        report("level", f"adaptive B-spline, level {level}: {family.segments} segments")
+        try:
+            outcome = planner.solve_family(
+                task, family, _intervals(family, options), guesses,
+                solver_options=solver_options if level == 0 else refined_options, **common,
+            )
+        except InfeasibleTrajectoryError:
+            levels.append(RefinementLevel(family.segments, math.inf, math.nan, False, 0.0, 0.0))
+            if best is None:
+                raise
+            stopped_by = "infeasible_level"
+            break
+        levels.append(RefinementLevel(
+            family.segments, outcome.cost, outcome.duration, True,
+            outcome.stats.solve_time, outcome.stats.build_time,
+        ))
+        previous = best
+        if best is None or outcome.cost < best.cost:
+            best = outcome
+        if previous is not None and (previous.cost - outcome.cost) < options.tolerance * abs(
+            previous.cost
+        ):
+            stopped_by = "tolerance"
+            break
+        if options.time_budget is not None and (
+            time.perf_counter() - started > options.time_budget
+        ):
+            stopped_by = "time_budget"
+            break
+        refined = _refine(best, options)
+        if refined is None:
+            stopped_by = ("max_segments" if best.segments >= options.max_segments
+                          else "no_split")
+            break
+        guesses = [(best.duration, refined.project(best.spline, best.waypoints)[1:-1])]
+        family = refined
+    assert best is not None
+    metadata: dict[str, Any] = {
+        "levels": [dataclasses.asdict(level) for level in levels],
+        "tolerance": options.tolerance,
+        "tolerance_reached": stopped_by == "tolerance",
+        "stopped_by": stopped_by,
+    }
+    solve_time = sum(level.solve_time for level in levels)
+    build_time = sum(level.build_time for level in levels)
+    if task.mu == 1.0 and options.second_stage:
+        report("second_stage", f"second stage: least energy within "
+               f"{100 * SECOND_STAGE_TOLERANCE:g} % of the minimum time")
+        best, second = _second_stage(planner, task, best, common, refined_options, options)
+        metadata["second_stage"] = second
+        solve_time += second.get("solve_time", 0.0)
+        build_time += second.get("build_time", 0.0)
+    stats = dataclasses.replace(
+        best.stats, solve_time=solve_time, build_time=build_time, segments_tried=len(levels),
+        starts=len(starts),
+    )
+    return dataclasses.replace(best, stats=stats, metadata=best.metadata | metadata)
+
+
+def _intervals(family: BSplineFamily, options: AdaptiveOptions) -> int:
+    """Grid intervals per span: at least ``points_per_segment``, and about ``min_points``."""
+    per_segment = max(options.points_per_segment,
+                      int(np.ceil(options.min_points / family.segments)))
+    return per_segment + per_segment % 2
+
+
+def _event_times(solution: Solution) -> np.ndarray:
+    """Times [s] where a joint's current, voltage or current-rate ratio crosses
+    :data:`ACTIVE_RATIO` on the dense audit grid, and where each audited ratio peaks.
+    """
+    t = solution.audit_times()
+    signals = solution.evaluate(t)
+    motors = solution.motors
+    limits = {"current": motors.current_limit, "voltage": motors.voltage_limit,
+              "current_rate": motors.current_rate_limit}
+    times: list[float] = []
+    for name in SWITCHING_LIMITS:
+        ratio = np.abs(np.asarray(getattr(signals, name)) / np.asarray(limits[name]))
+        active = ratio > ACTIVE_RATIO
+        change = np.flatnonzero(np.any(active[1:] != active[:-1], axis=1))
+        times.extend(0.5 * (t[change] + t[change + 1]))
+    times.extend(c.time for c in solution.audit.checks if not c.over_the_move)
+    return np.unique(np.asarray(times, dtype=float))
+
+
+def _refine(best: Solution, options: AdaptiveOptions) -> BSplineFamily | None:
+    """The best level's family with every span that holds a switching event split at its
+    middle (None when no span can be split within the budget).
+    """
+    family = best.spline
+    assert isinstance(family, BSplineFamily)
+    duration = best.duration
+    events = _event_times(best) / duration
+    s = family.knot_fractions
+    spans = np.unique(np.clip(np.searchsorted(s, events, side="right") - 1, 0,
+                              family.segments - 1))
+    spans = spans[np.diff(s)[spans] * duration > 2 * MIN_SPAN_SECONDS]
+    room = options.max_segments - family.segments
+    if room <= 0 or spans.size == 0:
+        return None
+    if spans.size > room:  # keep the longest spans
+        spans = spans[np.argsort(-np.diff(s)[spans], kind="stable")[:room]]
+    return family.with_breakpoints(np.union1d(s, 0.5 * (s[spans] + s[spans + 1])))
+
+
+def _second_stage(
+    planner: Planner, task: Task, first: Solution, common: dict[str, Any],
+    solver_options: Mapping[str, Any] | None, options: AdaptiveOptions,
+) -> tuple[Solution, dict[str, Any]]:
+    """Minimise the energy of eq. (12) with T_f in [T*, T* (1 + tolerance)] on the family of
+    the minimum-time plan ``first``, started from it; ``first`` if that fails the audit.
+    """
+    bounds = (first.duration, first.duration * (1.0 + SECOND_STAGE_TOLERANCE))
+    energy_task = dataclasses.replace(task, mu=0.0)
+    family = first.spline
+    assert isinstance(family, BSplineFamily)
+    try:
+        second = planner.solve_family(
+            energy_task, family, _intervals(family, options),
+            [(first.duration, first.waypoints[1:-1])], duration_bounds=bounds,
+            solver_options=solver_options, **common,
+        )
+    except InfeasibleTrajectoryError as exc:
+        return first, {"applied": False, "reason": str(exc), "tolerance":
+                       SECOND_STAGE_TOLERANCE}
+    if not second.duration <= bounds[1] * (1.0 + DURATION_BOUND_SLACK):
+        return first, {"applied": False, "reason": "T_f left its bound",
+                       "tolerance": SECOND_STAGE_TOLERANCE}
+    audit = dataclasses.replace(second.audit, cost=second.duration)
+    info = {"applied": True, "tolerance": SECOND_STAGE_TOLERANCE,
+            "first_stage_duration": first.duration, "first_stage_energy": first.energy,
+            "solve_time": second.stats.solve_time, "build_time": second.stats.build_time}
+    return dataclasses.replace(second, mu=1.0, cost=second.duration, audit=audit), info
