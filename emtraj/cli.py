@@ -19,7 +19,9 @@ import time
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
+from .adaptive import DEFAULT_MAX_SEGMENTS, DEFAULT_TOLERANCE, AdaptiveOptions
 from .audit import Audit
 from .binding import describe_binding
 from .budget import check_samples
@@ -95,8 +97,12 @@ MAX_DURATION_RANGE = (0.01, MAX_TRANSFER_TIME)
 #: (:meth:`emtraj.Planner.check_memory`) says how many fit.
 MAX_SEGMENTS = 100_000
 
+#: The spans of the adaptive strategy's first level (the least --max-segments).
+ADAPTIVE_INITIAL_SEGMENTS = AdaptiveOptions().initial_segments
+
 #: Options whose value may start with '-' (a negative joint value or number).
-VALUE_OPTIONS = ("--start", "--goal", "--mu", "--rate", "--max-duration", "--segments")
+VALUE_OPTIONS = ("--start", "--goal", "--mu", "--rate", "--max-duration", "--segments",
+                 "--tolerance", "--max-segments", "--time-budget")
 NEGATIVE_VALUE = re.compile(r"-[0-9.]")
 
 
@@ -142,9 +148,18 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--mu", default="1",
                       help="weight of the transfer time in eq. (12), in [0, 1] (default 1)")
     plan.add_argument("--spline", default="quintic",
-                      help="quintic (default) or cubic (Lin, Chang & Luh)")
+                      help="the paper's family with --segments: quintic (default) or cubic "
+                           "(Lin, Chang & Luh); without --segments the plan is adaptive")
     plan.add_argument("--segments",
-                      help="number of spline segments (default: search a small range)")
+                      help="number of segments of the paper's --spline family on uniform knots "
+                           "(default: adaptive B-spline, refined where the limits switch)")
+    plan.add_argument("--tolerance", default=str(DEFAULT_TOLERANCE),
+                      help="adaptive: stop refining when J improves by less than this fraction "
+                           f"(default {DEFAULT_TOLERANCE:g})")
+    plan.add_argument("--max-segments", default=str(DEFAULT_MAX_SEGMENTS),
+                      help=f"adaptive: segment budget (default {DEFAULT_MAX_SEGMENTS})")
+    plan.add_argument("--time-budget",
+                      help="adaptive: no new refinement level after this many seconds")
     plan.add_argument("--solver", default="ipopt", choices=("ipopt", "sqp"),
                       help="IPOPT (default) or CasADi's sqpmethod")
     plan.add_argument("--max-duration", default="60",
@@ -354,6 +369,43 @@ def _print_sizing(report) -> None:
     _print_sizing_warnings(report)
 
 
+def _adaptive_options(args: argparse.Namespace) -> dict[str, Any]:
+    """--tolerance, --max-segments, --time-budget as keyword arguments of Planner.plan."""
+    tolerance = parse_float(args.tolerance, "--tolerance", TaskError)
+    if not 0.0 < tolerance < 1.0:
+        raise TaskError(f"--tolerance {args.tolerance}: expected a relative improvement in "
+                        "(0, 1), e.g. 0.002 for 0.2 %; 0 or less can never be reached")
+    max_segments = parse_int(args.max_segments, "--max-segments", TaskError,
+                             low=ADAPTIVE_INITIAL_SEGMENTS, high=MAX_SEGMENTS)
+    budget = None
+    if args.time_budget is not None:
+        budget = parse_float(args.time_budget, "--time-budget", TaskError)
+        if not budget > 0.0:
+            raise TaskError(f"--time-budget {args.time_budget}: expected a positive number of "
+                            "seconds")
+    return {"tolerance": tolerance, "max_segments": max_segments, "time_budget": budget}
+
+
+def _family_text(solution: Any) -> str:
+    """E.g. "quintic spline, 4 segments" or "adaptive B-spline (degree 5, C2), 38 segments
+    after 4 levels".
+    """
+    family = solution.spline
+    if solution.spline_kind != "bspline":
+        return f"{solution.spline_kind} spline, {solution.segments} segments"
+    levels = solution.metadata.get("levels")
+    after = f" after {len(levels)} levels" if isinstance(levels, list) else ""
+    return (f"adaptive B-spline (degree {family.degree}, C{int(min(family.continuity, default=2))}"
+            f"), {solution.segments} segments{after}")
+
+
+def _stopped_by(solution: Any) -> str:
+    reasons = {"time_budget": "--time-budget reached", "max_segments": "--max-segments reached",
+               "levels": "the most levels", "no_split": "no span left to split",
+               "infeasible_level": "a refined level failed the audit"}
+    return reasons.get(str(solution.metadata.get("stopped_by")), "budget reached")
+
+
 def _print_sizing_warnings(report) -> None:
     if not report.warnings:
         print("\nsizing: no warnings")
@@ -461,6 +513,7 @@ def _plan(args) -> int:
         raise TaskError(f"--gap-budget {args.gap_budget}: expected seconds in (0, 1e6]")
     segments = (None if args.segments is None
                 else parse_int(args.segments, "--segments", TaskError, low=1, high=MAX_SEGMENTS))
+    adaptive = _adaptive_options(args)
     progress = _progress(args)
     robot = _load(args, progress)
     if args.task is not None:
@@ -481,12 +534,16 @@ def _plan(args) -> int:
     try:
         solution = planner.plan(
             start, goal, mu=mu, spline=args.spline, segments=segments,
-            solver=args.solver, progress=progress,
+            solver=args.solver, progress=progress, **adaptive,
         )
     finally:
         if progress is not None:
             progress.close()
     wall = time.perf_counter() - started
+    if solution.metadata.get("tolerance_reached") is False:
+        print(f"emtraj plan: warning: the refinement stopped ({_stopped_by(solution)}) before J "
+              f"improved by less than --tolerance {adaptive['tolerance']:g}; this is the best "
+              "audited plan found", file=sys.stderr)
 
     # Every output made in memory first, then written all or none (emtraj.outputs).
     writers = {
@@ -508,6 +565,7 @@ def _plan(args) -> int:
             "locked": {j.joint: j.value for j in robot.locked},
             "spline": solution.spline_kind,
             "segments": solution.segments,
+            "tolerance_reached": solution.metadata.get("tolerance_reached"),
             "mu": solution.mu,
             **_summary(solution.audit, solution.duration),
             "solve_s": solution.stats.solve_time,
@@ -529,8 +587,7 @@ def _plan(args) -> int:
             "files": files,
         }))
         return 0
-    print(f"{robot.name}: {solution.spline_kind} spline, {solution.segments} segments, "
-          f"μ = {solution.mu:g}")
+    print(f"{robot.name}: {_family_text(solution)}, μ = {solution.mu:g}")
     print(f"  transfer time T_f = {solution.duration:.4f} s, cost J = {solution.cost:.4f} s "
           f"(energy term {solution.energy:.4f} s)")
     print(f"  solve {solution.stats.solve_time:.2f} s, build {solution.stats.build_time:.2f} s, "

@@ -609,7 +609,8 @@ def _waypoints(task: Task, free: np.ndarray, robot: Robot) -> np.ndarray:
     solver keeps only to its bound tolerance (a B-spline then lies within the stops exactly).
     """
     free = np.clip(np.asarray(free).reshape(-1, len(task.start)), robot.lower, robot.upper)
-    return np.vstack([task.start, free, task.goal])
+    # C order, as a file reads it back: a matrix product's rounding depends on the layout
+    return np.ascontiguousarray(np.vstack([task.start, free, task.goal]))
 
 
 def _check_spline(kind: str) -> str:

@@ -20,8 +20,10 @@ from typing import IO, Any
 
 import numpy as np
 
-from ..audit import Audit, FrictionFlip, LimitCheck, audit_trajectory
+from ..audit import FEASIBILITY_TOLERANCE, Audit, FrictionFlip, LimitCheck, audit_trajectory
 from ..binding import BindingSpan
+from ..bspline import MIN_CONTINUITY, BSplineFamily
+from ..constraints import DEFAULT_CONSTRAINTS
 from ..errors import EmtrajError, SolutionFileError
 from ..files import atomic_write
 from ..friction import FrictionModel
@@ -35,15 +37,16 @@ from ..solution_checks import (
     check_solution_numbers,
 )
 from ..sources import ERD_PREFIX
-from ..splines import make_spline
+from ..splines import Spline, make_spline
 from ..trajectory import Solution, SolverStats
 from ..version import __version__
 
 #: The ``format`` entry of a solution file.
 FORMAT_NAME = "emtraj-solution"
 #: The version of the solution file layout written by :func:`write_json`; files of this version
-#: or older are read.
-FORMAT_VERSION = 2
+#: or older are read. 3: the B-spline family of the adaptive planner (``trajectory.family``)
+#: and every audit check's tolerance.
+FORMAT_VERSION = 3
 
 
 
@@ -134,6 +137,7 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
             "cost": _number(solution.cost),
             "energy": _number(solution.energy),
             "mu": _number(solution.mu),
+            "family": _family_to_dict(solution),
         },
         "stats": {
             f.name: _jsonable(getattr(solution.stats, f.name), f"stats.{f.name}")
@@ -152,6 +156,7 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
                     "ratio": _number(c.ratio),
                     "time": _number(c.time),
                     "over_the_move": bool(c.over_the_move),
+                    "tolerance": _number(c.tolerance),
                 }
                 for c in solution.audit.checks
             ],
@@ -178,6 +183,23 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
             for b in solution.binding
         ],
         "metadata": _jsonable(dict(solution.metadata), "metadata"),
+    }
+
+
+def _family_to_dict(solution: Solution) -> dict[str, Any] | None:
+    """The B-spline family of an adaptive plan (None for the paper's families, which the kind
+    and knot fractions determine): degree, continuity at every interior breakpoint, the full
+    knot vector and the B-spline control points (n_control, n_joints) [rad or m], so that any
+    B-spline evaluator (e.g. scipy.interpolate.BSpline) can read the plan without emtraj.
+    """
+    family = solution.spline
+    if not isinstance(family, BSplineFamily):
+        return None
+    return {
+        "degree": family.degree,
+        "continuity": [int(r) for r in family.continuity],
+        "knot_vector": _numbers(family.knot_vector),
+        "control_points": _numbers(family.bspline_control_points(solution.waypoints)),
     }
 
 
@@ -343,11 +365,9 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
     kind = read.string(document, "trajectory.spline_kind")
     segments = read.integer(document, "trajectory.segments")
     fractions = read.array(document, "trajectory.knot_fractions", (segments + 1,))
-    try:
-        spline = make_spline(kind, segments, fractions)
-    except ValueError as exc:
-        raise read.fail(f"key 'trajectory': {exc}") from None
+    spline = _read_family(read, document, kind, segments, fractions)
     waypoints = read.array(document, "trajectory.waypoints", (spline.n_waypoints, n))
+    _check_control_points(read, document, spline, waypoints)
     motors = _read_motors(read, document, n)
     stats = _read_dataclass(read, document, "stats", SolverStats)
     checks = read.get(document, "audit.checks")
@@ -359,6 +379,8 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
                 constraint=read.string(c, "constraint"), equation=read.string(c, "equation"),
                 joint=read.string(c, "joint"), ratio=read.number(c, "ratio"),
                 time=read.number(c, "time"), over_the_move=read.boolean(c, "over_the_move"),
+                tolerance=(read.number(c, "tolerance") if "tolerance" in c
+                           else _tolerance_of(read.string(c, "constraint"))),
             )
             for c in (_check_entry(read, c, i) for i, c in enumerate(checks))
         ),
@@ -401,6 +423,7 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
         motors=motors, audit=audit, stats=stats,
         energy=read.number(document, "trajectory.energy"), metadata=metadata,
         binding=_read_binding(read, document, names),
+        family=spline if isinstance(spline, BSplineFamily) else None,
     )
     # Trust nothing the file says about the plan: every number in range, and the audit it
     # carries recomputed from its trajectory on this robot.
@@ -410,6 +433,50 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
                         f"in [2, {MAX_AUDIT_POINTS}]")
     check_certificate(solution.audit, audit_trajectory(robot, solution), str(path))
     return solution
+
+
+def _read_family(read: _Reader, document: dict, kind: str, segments: int,
+                 fractions: np.ndarray) -> Spline:
+    """The spline family of the plan: a paper's family from its kind and knot fractions, a
+    B-spline (format 3) from ``trajectory.family`` too, its knot vector checked.
+    """
+    try:
+        if kind != BSplineFamily.kind:
+            return make_spline(kind, segments, fractions)
+        degree = read.integer(document, "trajectory.family.degree")
+        continuity = read.get(document, "trajectory.family.continuity")
+        if not isinstance(continuity, list) or not all(
+            isinstance(r, int) and not isinstance(r, bool) for r in continuity
+        ):
+            raise read.fail("key 'trajectory.family.continuity' must be a list of integers")
+        family = BSplineFamily(degree, fractions, continuity if continuity else MIN_CONTINUITY)
+    except ValueError as exc:
+        raise read.fail(f"key 'trajectory': {exc}") from None
+    knots = read.array(document, "trajectory.family.knot_vector", (None,))
+    if not np.array_equal(knots, family.knot_vector):
+        raise read.fail("key 'trajectory.family.knot_vector' is not the clamped knot vector of "
+                        "its degree, breakpoints and continuity; the file was altered")
+    return family
+
+
+def _check_control_points(read: _Reader, document: dict, spline: Spline,
+                          waypoints: np.ndarray) -> None:
+    """A B-spline's stored control points must be those of its waypoints, bit for bit."""
+    if not isinstance(spline, BSplineFamily):
+        return
+    stored = read.array(document, "trajectory.family.control_points",
+                        (spline.n_control, waypoints.shape[1]))
+    if not np.array_equal(stored, spline.bspline_control_points(waypoints)):
+        raise read.fail("key 'trajectory.family.control_points' disagrees with "
+                        "'trajectory.waypoints'; the file was altered")
+
+
+def _tolerance_of(constraint: str) -> float:
+    """The audit tolerance of a constraint named in a file without tolerances (format <= 2)."""
+    for c in DEFAULT_CONSTRAINTS:
+        if c.name == constraint:
+            return float(c.tolerance)
+    return FEASIBILITY_TOLERANCE
 
 
 def _read_friction(read: _Reader, document: dict) -> FrictionModel:
