@@ -63,8 +63,9 @@ MIN_SPAN_SECONDS = 2.5e-4
 #: The limits whose switches drive the refinement (eq. 14b, c, e).
 SWITCHING_LIMITS = ("current", "voltage", "current_rate")
 
-#: IPOPT iterations allowed at a refined level (it starts from the previous level's optimum).
-REFINED_MAX_ITER = 300
+#: IPOPT iterations allowed at a refined level (it starts from the previous level's optimum;
+#: 300 made re-solves after an audit tightening fail on SCARA task 1).
+REFINED_MAX_ITER = 1000
 
 #: The second stage at μ = 1 keeps T_f within this fraction above the first stage's [-].
 SECOND_STAGE_TOLERANCE = 1e-3
@@ -143,6 +144,8 @@ class RefinementLevel:
     """Solver wall time [s] of the level."""
     build_time: float
     """NLP and solver build time [s] of the level."""
+    failure: str = ""
+    """Why no plan of the level passed the audit (empty when one did)."""
 
 
 def plan_adaptive(
@@ -183,15 +186,22 @@ def plan_adaptive(
     stopped_by = "levels"
     for level in range(options.max_levels + 1):
         report("level", f"adaptive B-spline, level {level}: {family.segments} segments")
-        try:
-            outcome = planner.solve_family(
-                task, family, _intervals(family, options), guesses,
-                solver_options=solver_options if level == 0 else refined_options, **common,
-            )
-        except InfeasibleTrajectoryError:
-            levels.append(RefinementLevel(family.segments, math.inf, math.nan, False, 0.0, 0.0))
-            if best is None:
-                raise
+        outcome: Solution | None = None
+        failure = ""
+        for density in (1, 2):  # a level that fails the audit is retried on a grid twice as fine
+            try:
+                outcome = planner.solve_family(
+                    task, family, density * _intervals(family, options), guesses,
+                    solver_options=solver_options if level == 0 else refined_options, **common,
+                )
+                break
+            except InfeasibleTrajectoryError as exc:
+                if best is None and density == 2:
+                    raise
+                failure = str(exc)
+        if outcome is None:
+            levels.append(RefinementLevel(family.segments, math.inf, math.nan, False, 0.0, 0.0,
+                                          failure))
             stopped_by = "infeasible_level"
             break
         levels.append(RefinementLevel(

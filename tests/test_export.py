@@ -207,7 +207,8 @@ def test_json_document_holds_everything(solution, tmp_path):
         raise AssertionError(f"non-standard JSON constant {name}")
 
     doc = json.loads(text, parse_constant=no_constants)
-    assert doc["format"] == "emtraj-solution" and doc["format_version"] == 2
+    assert doc["format"] == "emtraj-solution" and doc["format_version"] == 3
+    assert doc["trajectory"]["family"] is None  # a paper family: kind and knots say it all
     assert doc["robot"]["friction"] == {"model": "exact", "smoothing": 0.05, "rest_band": 0.01,
                                         "flip": "excluded"}
     assert len(doc["audit"]["friction_flips"]) == len(solution.audit.flips)

@@ -1,0 +1,153 @@
+"""The default (adaptive) planner on the paper's three SCARA tasks and on UR5 and Panda moves.
+
+Issue 10's targets: T_f <= 1.01 x optimum at μ = 1 and J <= 1.01 x optimum at μ = 0.6 and 0.2
+on the three Table 2 tasks, every plan audited feasible under the exact friction model; median
+wall time <= 10 s per SCARA case and <= 60 s per UR5 / Panda move.
+
+Every case runs in a fresh process (so that the peak resident memory, ``ru_maxrss``, is that
+case's own and nothing is kept from an earlier case): :func:`emtraj.plan` with its default
+options (no ``segments=``: the adaptive B-spline of :mod:`emtraj.adaptive`), timed from
+loading the robot to the returned plan (NLP builds included; the compile cache of
+:mod:`emtraj.codegen` is warm after the first case). Printed per case: T_f (μ = 1) or J (μ < 1),
+its ratio to the fine-mesh optimum of issue 10 (SCARA only), the segments it ended with, the
+segments of every level, why the refinement stopped, wall time and peak memory; for the arm
+moves also the largest excursion [rad or m] of the joints commanded to stay put (start = goal).
+Run from the repository root::
+
+    python benchmarks/benchmark_adaptive.py                 # everything
+    python benchmarks/benchmark_adaptive.py --only scara --repeat 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+PI = 3.141592653589793
+
+#: Fine-mesh optima of issue 10 (Coulomb friction tanh(q̇/0.001), flips out of dI/dt): T_f at
+#: μ = 1, J below [s].
+OPTIMUM = {
+    (1, 1.0): 1.347, (2, 1.0): 1.615, (3, 1.0): 0.806,
+    (1, 0.6): 0.930, (2, 0.6): 1.111, (3, 0.6): 0.568,
+    (1, 0.2): 0.387, (2, 0.2): 0.462, (3, 0.2): 0.236,
+}
+
+#: Arm moves (robot folder, start, goal [rad or m], μ): a base swing and a lift of the UR5 with
+#: idle joints, all six UR5 joints, and a Panda move with its fingers held at 2 cm (no joint
+#: locking on main yet: the fingers keep the same value at start and goal).
+ARM_MOVES = {
+    "ur5 pan swing": ("ur5", (0.0, -1.57, 1.57, -1.57, -1.57, 0.0),
+                      (2.0, -1.57, 1.57, -1.57, -1.57, 0.0), 1.0),
+    "ur5 lift": ("ur5", (0.0, -0.3, 0.3, -1.57, -1.57, 0.0),
+                 (0.0, -1.8, 1.8, -1.57, -1.57, 0.0), 1.0),
+    "ur5 six joints": ("ur5", (0.5, -1.2, 1.0, -1.4, -1.57, 0.0),
+                       (-0.5, -1.8, 2.0, -0.6, -0.8, 1.0), 1.0),
+    "panda reach": ("panda", (0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.8, 0.02, 0.02),
+                    (1.0, 0.2, 0.3, -1.2, 0.4, 1.8, 0.2, 0.02, 0.02), 1.0),
+}
+
+
+def run_case(case: list) -> dict:
+    """One case in this process: plan with the defaults, and return the figures."""
+    import numpy as np
+
+    import emtraj
+    from emtraj.paper import TASKS
+
+    started = time.perf_counter()
+    if case[0] == "scara":
+        task, mu = case[1], case[2]
+        robot = emtraj.load_robot(ROBOTS / "scara_irccyn")
+        start, goal = TASKS[task]
+    else:
+        folder, start, goal, mu = ARM_MOVES[case[1]]
+        robot = emtraj.load_robot(ROBOTS / folder)
+    solution = emtraj.plan(robot, start, goal, mu=mu)
+    wall = time.perf_counter() - started
+    idle = np.flatnonzero(np.asarray(start) == np.asarray(goal))
+    q = solution.evaluate(solution.audit_times()).q
+    excursion = float(np.max(np.abs(q[:, idle] - np.asarray(start)[idle]))) if idle.size else 0.0
+    worst = solution.audit.worst()
+    second = solution.metadata.get("second_stage", {})
+    return {
+        "duration": solution.duration, "cost": solution.cost, "segments": solution.segments,
+        "wall": wall, "feasible": solution.audit.feasible,
+        "levels": [level["segments"] for level in solution.metadata["levels"]],
+        "stopped_by": solution.metadata["stopped_by"],
+        "second_stage": bool(second.get("applied", False)),
+        "first_stage": second.get("first_stage_duration"),
+        "worst": f"{worst.constraint}/{worst.joint} {worst.ratio:.4f}",
+        "idle_excursion": excursion,
+        "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+
+
+def run_in_child(case: list) -> dict | str:
+    """The figures of one case from a fresh process, or the last line of its error."""
+    out = subprocess.run([sys.executable, __file__, "--case", json.dumps(case)],
+                         capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        return (out.stderr.strip().splitlines() or ["?"])[-1]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    """Run the cases and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=("scara", "arms"), help="only these cases")
+    parser.add_argument("--tasks", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--mu", type=float, nargs="+", default=[1.0, 0.6, 0.2])
+    parser.add_argument("--repeat", type=int, default=1, help="runs per case (median wall)")
+    parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: one case, JSON out
+    args = parser.parse_args()
+    if args.case:
+        print(json.dumps(run_case(json.loads(args.case))))
+        return
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+    print(f"{'case':<16} {'mu':>4} {'T_f|J [s]':>10} {'ratio':>7} {'segs':>5} {'wall [s]':>8} "
+          f"{'MB':>5}  levels, stop, worst audited ratio", flush=True)
+    cases: list[tuple[str, list, float]] = []
+    if args.only != "arms":
+        cases += [(f"scara task {t}", ["scara", t, mu], mu) for mu in args.mu for t in args.tasks]
+    if args.only != "scara":
+        cases += [(name, ["arm", name], ARM_MOVES[name][3]) for name in ARM_MOVES]
+    walls: dict[str, list[float]] = {"scara": [], "arm": []}
+    for name, case, mu in cases:
+        runs = [run_in_child(case) for _ in range(args.repeat)]
+        failed = [r for r in runs if isinstance(r, str)]
+        if failed:
+            print(f"{name:<16} {mu:>4g}  failed: {failed[0]}", flush=True)
+            continue
+        ok = [r for r in runs if isinstance(r, dict)]
+        wall = statistics.median(r["wall"] for r in ok)
+        walls[case[0] if case[0] == "scara" else "arm"].append(wall)
+        r = ok[0]
+        value = r["duration"] if mu == 1.0 else r["cost"]
+        optimum = OPTIMUM.get((case[1], mu)) if case[0] == "scara" else None
+        ratio = f"{value / optimum:7.4f}" if optimum else f"{'-':>7}"
+        extra = "" if r["feasible"] else " INFEASIBLE"
+        if case[0] != "scara":
+            extra += f", idle joints move <= {r['idle_excursion']:.4f}"
+        if r["second_stage"]:
+            extra += f", stage 1 T_f {r['first_stage']:.4f}"
+        print(f"{name:<16} {mu:>4g} {value:>10.4f} {ratio} {r['segments']:>5} {wall:>8.1f} "
+              f"{r['rss_mb']:>5.0f}  {r['levels']}, {r['stopped_by']}, {r['worst']}{extra}",
+              flush=True)
+    for kind, values in walls.items():
+        if values:
+            print(f"median wall, {kind}: {statistics.median(values):.1f} s over {len(values)} "
+                  "cases")
+    print(f"load average at end {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,219 @@
+"""The adaptive default planner (issue 10): the B-spline family against SciPy, refinement that
+never loses, exact position limits, the JSON round trip, the second stage at μ = 1, and the
+command line's bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+import warnings
+
+import numpy as np
+import pytest
+from problems import SCARA_TASK3
+from scipy.interpolate import BSpline, PPoly
+
+import emtraj
+from emtraj.adaptive import SECOND_STAGE_TOLERANCE, AdaptiveOptions
+from emtraj.bspline import BSplineFamily
+from emtraj.cli import main
+from emtraj.export import load_solution, write_json
+from emtraj.robot import load_robot
+
+ROBOTS = pathlib.Path(__file__).resolve().parent.parent / "robots"
+SCARA = str(ROBOTS / "scara_irccyn")
+
+
+# -- the family ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("degree, continuity", [(5, 2), (5, 4), (3, 2), (4, 3), (7, 2)])
+def test_the_family_is_scipys_bspline_at_random_points(degree, continuity):
+    rng = np.random.default_rng(degree * 10 + continuity)
+    breakpoints = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0.0, 1.0, 7)]))
+    family = BSplineFamily(degree, breakpoints, continuity)
+    waypoints = rng.normal(size=(family.n_waypoints, 2))
+    control = family.bspline_control_points(waypoints)
+    reference = BSpline(family.knot_vector, control, degree)
+    tau = rng.uniform(0.0, 1.0, 400)
+    for k in range(degree + 1):
+        want = reference(tau, nu=k)
+        got = family.basis(tau, k) @ waypoints
+        assert np.allclose(got, want, rtol=1e-11, atol=1e-11 * np.abs(want).max()), k
+    # the piecewise-polynomial form: SciPy's PPoly of the same B-spline, span by span
+    for j in range(2):
+        ppoly = PPoly.from_spline(BSpline(family.knot_vector, control[:, j], degree))
+        assert np.allclose(family.basis(tau, 0) @ waypoints[:, j], ppoly(tau), rtol=1e-11,
+                           atol=1e-12)
+
+
+def test_rest_to_rest_ends_and_knot_multiplicities():
+    family = BSplineFamily(5, [0.0, 0.2, 0.7, 1.0], [2, 3])
+    waypoints = np.random.default_rng(1).normal(size=(family.n_waypoints, 3))
+    ends = np.array([0.0, 1.0])
+    assert np.allclose(family.basis(ends, 0) @ waypoints, waypoints[[0, -1]], rtol=0,
+                       atol=1e-14)
+    for k in (1, 2):  # eq. (13b, 13c)
+        assert np.allclose(family.basis(ends, k) @ waypoints, 0.0, atol=1e-9)
+    # C2 at 0.2 (multiplicity 3), C3 at 0.7 (multiplicity 2): 6 + 3 + 2 control points
+    assert family.knot_vector.tolist() == [0.0] * 6 + [0.2] * 3 + [0.7] * 2 + [1.0] * 6
+    assert family.n_control == 11 and family.n_free == 5
+
+
+def test_inserting_breakpoints_keeps_the_trajectory_exactly():
+    rng = np.random.default_rng(2)
+    coarse = BSplineFamily.uniform(5)
+    waypoints = rng.normal(size=(coarse.n_waypoints, 2))
+    fine = coarse.with_breakpoints(np.union1d(coarse.knot_fractions, [0.13, 0.5, 0.91]))
+    projected = fine.project(coarse, waypoints)
+    tau = rng.uniform(0.0, 1.0, 300)
+    for k in range(4):
+        assert np.allclose(fine.basis(tau, k) @ projected, coarse.basis(tau, k) @ waypoints,
+                           rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("args, message", [
+    ((2, [0.0, 1.0], 2), "degree must be an int in 3 .. 7"),
+    ((5, [0.0, 0.5, 0.5, 1.0], 2), "strictly increasing"),
+    ((5, [0.0, 0.5, 1.0], 1), "continuity at each interior breakpoint must be in 2 .. 4"),
+    ((5, [0.0, 0.5, 1.0], [2, 2]), "one int or 1 ints"),
+    ((5, [0.0, 1.0], 2), "at least 6 are needed"),
+    ((5, [0.1, 1.0], 2), "start at exactly 0.0"),
+])
+def test_a_bad_family_is_refused(args, message):
+    with pytest.raises(emtraj.SplineError, match=message):
+        BSplineFamily(*args)
+
+
+# -- planning -----------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def adaptive_plan(scara):
+    """Task 3 at μ = 0.6 with the default planner, refined twice at most (a segment budget)."""
+    return emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=22)
+
+
+def test_the_default_plan_is_an_audited_adaptive_bspline(adaptive_plan):
+    plan = adaptive_plan
+    assert plan.spline_kind == "bspline" and isinstance(plan.spline, BSplineFamily)
+    assert plan.feasible and plan.audit == emtraj.audit_trajectory(plan.robot, plan)
+    levels = plan.metadata["levels"]
+    assert len(levels) >= 2 and levels[0]["segments"] == AdaptiveOptions().initial_segments
+    assert plan.segments <= 22 and plan.stats.segments_tried == len(levels)
+
+
+def test_refinement_never_returns_a_worse_plan_than_its_first_level(adaptive_plan):
+    levels = adaptive_plan.metadata["levels"]
+    feasible = [level["cost"] for level in levels if level["feasible"]]
+    assert adaptive_plan.cost == min(feasible) <= levels[0]["cost"]
+    # and the warm start is exact: a refined level starts from the previous level's plan, so
+    # it cannot end worse than that start's J unless the audit made it tighten
+    assert all(b <= a * (1 + 1e-3) for a, b in zip(feasible, feasible[1:], strict=False))
+
+
+def test_position_limits_hold_exactly_between_grid_points(adaptive_plan):
+    plan = adaptive_plan
+    control = plan.spline.bspline_control_points(plan.waypoints)
+    lower, upper = plan.robot.lower, plan.robot.upper
+    assert np.all(control >= lower) and np.all(control <= upper)  # convex hull: q within stops
+    q = plan.evaluate(np.linspace(0.0, plan.duration, 20001)).q
+    assert np.all(q >= lower) and np.all(q <= upper)
+    assert plan.audit.worst("position").tolerance <= 1e-9
+
+
+def test_an_adaptive_plan_round_trips_through_json_bit_for_bit(adaptive_plan, tmp_path):
+    path = write_json(adaptive_plan, tmp_path / "adaptive.json")
+    doc = json.loads(path.read_text())
+    family = doc["trajectory"]["family"]
+    assert doc["format_version"] == 3 and family["degree"] == 5
+    assert family["knot_vector"] == adaptive_plan.spline.knot_vector.tolist()
+    loaded = load_solution(path)
+    assert loaded.spline.key == adaptive_plan.spline.key
+    t = np.linspace(0.0, adaptive_plan.duration, 1001)
+    a, b = loaded.evaluate(t), adaptive_plan.evaluate(t)
+    for name in ("q", "qd", "qdd", "qddd", "current", "voltage"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    # any B-spline evaluator reads the file without emtraj's family
+    curve = BSpline(np.array(family["knot_vector"]), np.array(family["control_points"]),
+                    family["degree"])
+    assert np.allclose(curve(t / adaptive_plan.duration), a.q, rtol=0, atol=1e-12)
+
+
+def test_altered_control_points_in_a_file_are_refused(adaptive_plan, tmp_path):
+    path = write_json(adaptive_plan, tmp_path / "adaptive.json")
+    doc = json.loads(path.read_text())
+    doc["trajectory"]["family"]["control_points"][4][0] += 1e-9
+    path.write_text(json.dumps(doc))
+    with pytest.raises(emtraj.SolutionFileError, match="control_points"):
+        load_solution(path)
+
+
+def test_a_bad_tolerance_is_refused_before_anything_is_built(scara):
+    for bad in (0.0, -0.01, math.nan, math.inf):
+        with pytest.raises(emtraj.TaskError, match="tolerance"):
+            emtraj.plan(scara, *SCARA_TASK3, mu=1.0, tolerance=bad)
+
+
+# -- the second stage at μ = 1 ------------------------------------------------------------------
+
+
+def test_the_second_stage_keeps_idle_ur5_joints_still():
+    """The UR5's base swings 2 rad; the wrists are commanded 0 -> 0 (or hold): minimum time
+    leaves them free, the second stage's least energy keeps them within a small band."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the URDF's placeholder transmissions
+        robot = load_robot(ROBOTS / "ur5")
+    start = (0.0, -1.57, 1.57, -1.57, -1.57, 0.0)
+    goal = (2.0, -1.57, 1.57, -1.57, -1.57, 0.0)
+    plan = emtraj.plan(robot, start, goal, mu=1.0, max_segments=8)
+    second = plan.metadata["second_stage"]
+    assert second["applied"], second
+    first = second["first_stage_duration"]
+    assert first <= plan.duration <= first * (1 + SECOND_STAGE_TOLERANCE) * (1 + 1e-7)
+    assert plan.energy <= second["first_stage_energy"]
+    q = plan.evaluate(plan.audit_times()).q
+    idle = q[:, 1:] - np.asarray(start)[1:]
+    assert np.max(np.abs(idle)) < 0.05, np.max(np.abs(idle), axis=0)
+    assert plan.feasible
+
+
+# -- the command line ---------------------------------------------------------------------------
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--tolerance", "0"], "--tolerance 0: expected a relative improvement in (0, 1)"),
+    (["--tolerance", "-0.01"], "--tolerance -0.01"),
+    (["--tolerance", "nan"], "--tolerance: 'nan' is not a number"),
+    (["--max-segments", "4"], "--max-segments: got 4, expected an integer in [8,"),
+    (["--time-budget", "0"], "--time-budget 0: expected a positive number of seconds"),
+])
+def test_bad_refinement_options_are_one_line_and_exit_2(capsys, argv, message):
+    code, out, err = run(capsys, "plan", SCARA, "--task", "3", *argv)
+    assert code == 2, (out, err)
+    assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_time_budget_returns_the_best_plan_with_a_warning(capsys, tmp_path):
+    out_json = tmp_path / "plan.json"
+    code, out, err = run(capsys, "plan", SCARA, "--task", "3", "--mu", "0.6", "--quiet",
+                         "--time-budget", "0.001", "--json", str(out_json))
+    assert code == 0, err
+    assert "warning: the refinement stopped (--time-budget reached)" in err, err
+    assert "adaptive B-spline (degree 5, C2), 8 segments after 1 levels" in out, out
+    assert load_solution(out_json).feasible
+
+
+def test_nothing_feasible_is_exit_1(capsys, tmp_path):
+    csv = tmp_path / "never.csv"
+    code, _, err = run(capsys, "plan", SCARA, "--task", "2", "--max-duration", "0.5",
+                       "--quiet", "--csv", str(csv))
+    assert code == 1, err
+    assert not csv.exists()
