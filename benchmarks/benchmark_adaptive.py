@@ -6,7 +6,8 @@ wall time <= 10 s per SCARA case and <= 60 s per UR5 / Panda move.
 
 Every case runs in a fresh process (so that the peak resident memory, ``ru_maxrss``, is that
 case's own and nothing is kept from an earlier case): :func:`emtraj.plan` with its default
-options (no ``segments=``: the adaptive B-spline of :mod:`emtraj.adaptive`), timed from
+options of ``spline="adaptive"`` (the B-spline of :mod:`emtraj.adaptive`: tolerance 0.2 %,
+at most 48 segments, a 60 s time budget), timed from
 loading the robot to the returned plan (NLP builds included; the compile cache of
 :mod:`emtraj.codegen` is warm after the first case). Printed per case: T_f (μ = 1) or J (μ < 1),
 its ratio to the fine-mesh optimum of issue 10 (SCARA only), the segments it ended with, the
@@ -42,8 +43,7 @@ OPTIMUM = {
 }
 
 #: Arm moves (robot folder, start, goal [rad or m], μ): a base swing and a lift of the UR5 with
-#: idle joints, all six UR5 joints, and a Panda move with its fingers held at 2 cm (no joint
-#: locking on main yet: the fingers keep the same value at start and goal).
+#: idle joints, all six UR5 joints, and a Panda move with its fingers locked at 2 cm.
 ARM_MOVES = {
     "ur5 pan swing": ("ur5", (0.0, -1.57, 1.57, -1.57, -1.57, 0.0),
                       (2.0, -1.57, 1.57, -1.57, -1.57, 0.0), 1.0),
@@ -51,8 +51,8 @@ ARM_MOVES = {
                  (0.0, -1.8, 1.8, -1.57, -1.57, 0.0), 1.0),
     "ur5 six joints": ("ur5", (0.5, -1.2, 1.0, -1.4, -1.57, 0.0),
                        (-0.5, -1.8, 2.0, -0.6, -0.8, 1.0), 1.0),
-    "panda reach": ("panda", (0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.8, 0.02, 0.02),
-                    (1.0, 0.2, 0.3, -1.2, 0.4, 1.8, 0.2, 0.02, 0.02), 1.0),
+    "panda reach": ("panda", (0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.8),
+                    (1.0, 0.2, 0.3, -1.2, 0.4, 1.8, 0.2), 1.0),
 }
 
 
@@ -70,8 +70,9 @@ def run_case(case: list) -> dict:
         start, goal = TASKS[task]
     else:
         folder, start, goal, mu = ARM_MOVES[case[1]]
-        robot = emtraj.load_robot(ROBOTS / folder)
-    solution = emtraj.plan(robot, start, goal, mu=mu)
+        lock = {"panda_finger_joint1": 0.02} if folder == "panda" else None
+        robot = emtraj.load_robot(ROBOTS / folder, lock=lock)
+    solution = emtraj.plan(robot, start, goal, mu=mu, spline="adaptive")
     wall = time.perf_counter() - started
     idle = np.flatnonzero(np.asarray(start) == np.asarray(goal))
     q = solution.evaluate(solution.audit_times()).q

@@ -67,6 +67,9 @@ SWITCHING_LIMITS = ("current", "voltage", "current_rate")
 #: 300 made re-solves after an audit tightening fail on SCARA task 1).
 REFINED_MAX_ITER = 1000
 
+#: IPOPT options of the refined levels, which start from the previous level's optimum.
+REFINED_IPOPT: dict[str, Any] = {"max_iter": REFINED_MAX_ITER}
+
 #: The second stage at μ = 1 keeps T_f within this fraction above the first stage's [-].
 SECOND_STAGE_TOLERANCE = 1e-3
 
@@ -78,6 +81,12 @@ DEFAULT_TOLERANCE = 2e-3
 
 #: The default segment budget.
 DEFAULT_MAX_SEGMENTS = 48
+
+#: The default time budget [s] of the refinement (Planner.plan's ``time_budget``).
+DEFAULT_TIME_BUDGET = 60.0
+
+#: The ``spline`` argument that selects this strategy (``emtraj plan --spline adaptive``).
+ADAPTIVE = "adaptive"
 
 
 @dataclass(frozen=True)
@@ -179,29 +188,29 @@ def plan_adaptive(
     common: dict[str, Any] = {"solver": solver, "motors": motors, "derivatives": derivatives,
                               "max_refinements": max_refinements, "tightening": "local",
                               "lazy_means": True}
-    refined_options = (merged({"ipopt": {"max_iter": REFINED_MAX_ITER}}, solver_options)
+    # Refined levels and the second stage: no single solve outlasts the time budget (one cap
+    # for all of them, so that the second stage reuses its level's solver).
+    refined_ipopt = dict(REFINED_IPOPT) | (
+        {"max_wall_time": float(options.time_budget)} if options.time_budget else {})
+    refined_options = (merged({"ipopt": refined_ipopt}, solver_options)
                        if solver == "ipopt" else solver_options)
     levels: list[RefinementLevel] = []
     best: Solution | None = None
     stopped_by = "levels"
     for level in range(options.max_levels + 1):
         report("level", f"adaptive B-spline, level {level}: {family.segments} segments")
-        outcome: Solution | None = None
-        failure = ""
-        for density in (1, 2):  # a level that fails the audit is retried on a grid twice as fine
-            try:
-                outcome = planner.solve_family(
-                    task, family, density * _intervals(family, options), guesses,
-                    solver_options=solver_options if level == 0 else refined_options, **common,
-                )
-                break
-            except InfeasibleTrajectoryError as exc:
-                if best is None and density == 2:
-                    raise
-                failure = str(exc)
-        if outcome is None:
+        level_options = solver_options if level == 0 else refined_options
+        try:
+            outcome = planner.solve_family(
+                task, family, _intervals(family, options), guesses,
+                solver_options=level_options, **common,
+            )
+        except InfeasibleTrajectoryError as exc:
+            if best is None:
+                raise
+            # a refined level that passes no audit ends the refinement: the best so far stands
             levels.append(RefinementLevel(family.segments, math.inf, math.nan, False, 0.0, 0.0,
-                                          failure))
+                                          str(exc)))
             stopped_by = "infeasible_level"
             break
         levels.append(RefinementLevel(

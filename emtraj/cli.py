@@ -21,7 +21,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .adaptive import DEFAULT_MAX_SEGMENTS, DEFAULT_TOLERANCE, AdaptiveOptions
+from .adaptive import (
+    DEFAULT_MAX_SEGMENTS,
+    DEFAULT_TIME_BUDGET,
+    DEFAULT_TOLERANCE,
+    AdaptiveOptions,
+)
 from .audit import Audit
 from .binding import describe_binding
 from .budget import check_samples
@@ -148,18 +153,20 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--mu", default="1",
                       help="weight of the transfer time in eq. (12), in [0, 1] (default 1)")
     plan.add_argument("--spline", default="quintic",
-                      help="the paper's family with --segments: quintic (default) or cubic "
-                           "(Lin, Chang & Luh); without --segments the plan is adaptive")
+                      help="the paper's quintic (default) or cubic (Lin, Chang & Luh) on uniform "
+                           "knots, or an adaptive B-spline refined where the limits switch "
+                           "(nearer the optimum, slower)")
     plan.add_argument("--segments",
-                      help="number of segments of the paper's --spline family on uniform knots "
-                           "(default: adaptive B-spline, refined where the limits switch)")
-    plan.add_argument("--tolerance", default=str(DEFAULT_TOLERANCE),
-                      help="adaptive: stop refining when J improves by less than this fraction "
-                           f"(default {DEFAULT_TOLERANCE:g})")
-    plan.add_argument("--max-segments", default=str(DEFAULT_MAX_SEGMENTS),
-                      help=f"adaptive: segment budget (default {DEFAULT_MAX_SEGMENTS})")
+                      help="number of segments of the paper's --spline family (default: the "
+                           "best of a search); not with --spline adaptive")
+    plan.add_argument("--tolerance",
+                      help="--spline adaptive: stop refining when J improves by less than this "
+                           f"fraction (default {DEFAULT_TOLERANCE:g})")
+    plan.add_argument("--max-segments",
+                      help=f"--spline adaptive: segment budget (default {DEFAULT_MAX_SEGMENTS})")
     plan.add_argument("--time-budget",
-                      help="adaptive: no new refinement level after this many seconds")
+                      help="--spline adaptive: no new refinement level, and no refined solve "
+                           f"longer, than this many seconds (default {DEFAULT_TIME_BUDGET:g})")
     plan.add_argument("--solver", default="ipopt", choices=("ipopt", "sqp"),
                       help="IPOPT (default) or CasADi's sqpmethod")
     plan.add_argument("--max-duration", default="60",
@@ -370,20 +377,37 @@ def _print_sizing(report) -> None:
 
 
 def _adaptive_options(args: argparse.Namespace) -> dict[str, Any]:
-    """--tolerance, --max-segments, --time-budget as keyword arguments of Planner.plan."""
-    tolerance = parse_float(args.tolerance, "--tolerance", TaskError)
-    if not 0.0 < tolerance < 1.0:
-        raise TaskError(f"--tolerance {args.tolerance}: expected a relative improvement in "
-                        "(0, 1), e.g. 0.002 for 0.2 %; 0 or less can never be reached")
-    max_segments = parse_int(args.max_segments, "--max-segments", TaskError,
-                             low=ADAPTIVE_INITIAL_SEGMENTS, high=MAX_SEGMENTS)
-    budget = None
+    """--tolerance, --max-segments, --time-budget as keyword arguments of Planner.plan (only
+    with --spline adaptive; none of them otherwise).
+    """
+    flags = {"--tolerance": args.tolerance, "--max-segments": args.max_segments,
+             "--time-budget": args.time_budget}
+    if args.spline != "adaptive":
+        given = [flag for flag, value in flags.items() if value is not None]
+        if given:
+            raise TaskError(f"{', '.join(given)}: only with --spline adaptive (the paper's "
+                            f"{args.spline} family has a fixed number of segments)")
+        return {}
+    if args.segments is not None:
+        raise TaskError("--segments: not with --spline adaptive, which chooses its own; give "
+                        "--max-segments for a budget")
+    options: dict[str, Any] = {}
+    if args.tolerance is not None:
+        tolerance = parse_float(args.tolerance, "--tolerance", TaskError)
+        if not 0.0 < tolerance < 1.0:
+            raise TaskError(f"--tolerance {args.tolerance}: expected a relative improvement "
+                            "in (0, 1), e.g. 0.002 for 0.2 %; 0 or less can never be reached")
+        options["tolerance"] = tolerance
+    if args.max_segments is not None:
+        options["max_segments"] = parse_int(args.max_segments, "--max-segments", TaskError,
+                                            low=ADAPTIVE_INITIAL_SEGMENTS, high=MAX_SEGMENTS)
     if args.time_budget is not None:
         budget = parse_float(args.time_budget, "--time-budget", TaskError)
-        if not budget > 0.0:
+        if not 0.0 < budget <= 1e6:
             raise TaskError(f"--time-budget {args.time_budget}: expected a positive number of "
-                            "seconds")
-    return {"tolerance": tolerance, "max_segments": max_segments, "time_budget": budget}
+                            "seconds, at most 1e6")
+        options["time_budget"] = budget
+    return options
 
 
 def _family_text(solution: Any) -> str:
@@ -541,9 +565,10 @@ def _plan(args) -> int:
             progress.close()
     wall = time.perf_counter() - started
     if solution.metadata.get("tolerance_reached") is False:
+        tolerance = solution.metadata.get("tolerance", DEFAULT_TOLERANCE)
         print(f"emtraj plan: warning: the refinement stopped ({_stopped_by(solution)}) before J "
-              f"improved by less than --tolerance {adaptive['tolerance']:g}; this is the best "
-              "audited plan found", file=sys.stderr)
+              f"improved by less than --tolerance {tolerance:g}; this is the best audited plan "
+              "found", file=sys.stderr)
 
     # Every output made in memory first, then written all or none (emtraj.outputs).
     writers = {

@@ -19,7 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from .adaptive import DEFAULT_MAX_SEGMENTS, DEFAULT_TOLERANCE, AdaptiveOptions, plan_adaptive
+from .adaptive import (
+    ADAPTIVE,
+    DEFAULT_MAX_SEGMENTS,
+    DEFAULT_TIME_BUDGET,
+    DEFAULT_TOLERANCE,
+    AdaptiveOptions,
+    plan_adaptive,
+)
 from .audit import Audit, audit_trajectory, constraint_ratios, trajectory_samples
 from .binding import BindingSpan, binding_spans
 from .budget import check_nlp, memory_limit, nlp_bytes
@@ -43,8 +50,7 @@ from .splines import SPLINE_KINDS, Spline, make_spline
 from .trajectory import Solution, SolverStats
 from .transcription import RawResult, SplineTranscription
 
-#: Segment counts of the paper's families searched for ``emtraj reproduce``-style studies (pass
-#: them as ``segments=``): the paper's results use at most 7 control points.
+#: Segment counts tried when ``segments=None``: the paper's results use at most 7 control points.
 SEGMENT_SEARCH = {"quintic": (2, 3, 4, 5, 6), "cubic": (3, 4, 5, 6, 7)}
 
 #: The adaptive strategy solves its first level from this many of the starting guesses (the
@@ -178,24 +184,26 @@ class Planner(OnProblem):
         progress: ProgressCallback | None = None,
         derivatives: str = "auto",
         solver_options: Mapping[str, Any] | None = None,
-        tolerance: float = DEFAULT_TOLERANCE,
-        max_segments: int = DEFAULT_MAX_SEGMENTS,
+        tolerance: float | None = None,
+        max_segments: int | None = None,
         time_budget: float | None = None,
     ) -> Solution:
         """The optimal trajectory from ``start`` to ``goal`` [rad or m] (eqs. 12–15).
 
-        Without ``segments`` the plan is adaptive (:mod:`emtraj.adaptive`): a C2 quintic
-        B-spline refined where the limits switch until J improves by less than ``tolerance``,
-        whatever ``spline`` says. With ``segments`` it is the paper's family ``spline`` on
-        uniform knots (what ``emtraj reproduce`` plans).
+        ``spline="quintic"`` or ``"cubic"`` plans the paper's family on uniform knots (eq. 15;
+        what ``emtraj reproduce`` plans), searching :data:`SEGMENT_SEARCH` without
+        ``segments``. ``spline="adaptive"`` plans a C2 quintic B-spline refined where the limits
+        switch until J improves by less than ``tolerance`` (:mod:`emtraj.adaptive`): nearer
+        the optimum, and slower.
 
         Args:
             start: q(0) [rad or m], one value per joint.
             goal: q(T_f) [rad or m].
             mu: μ of eq. (12) in [0, 1]; 1 is minimum time.
-            spline: ``"quintic"`` or ``"cubic"`` (eq. 15), with ``segments``.
+            spline: ``"quintic"``, ``"cubic"`` (eq. 15) or ``"adaptive"``.
             segments: The number of spline segments l of the paper's family, or a list of them
-                to search (the plan with the lowest audited J is kept), or None: adaptive.
+                to search (the plan with the lowest audited J is kept), or None for
+                :data:`SEGMENT_SEARCH`; not with ``"adaptive"`` (it has ``max_segments``).
             intervals_per_segment: Grid intervals per segment (default: about 64 points).
             solver: ``"ipopt"`` or ``"sqp"`` (CasADi's sqpmethod).
             starts: The starting guesses.
@@ -208,11 +216,14 @@ class Planner(OnProblem):
                 (:func:`emtraj.ocp.options.derivative_mode`).
             solver_options: CasADi ``nlpsol`` options merged over emtraj's defaults, e.g.
                 ``{"ipopt": {"max_wall_time": 10.0}}`` (:mod:`emtraj.ocp.options`).
-            tolerance: Adaptive only: the relative improvement of J below which refinement
-                stops (> 0).
-            max_segments: Adaptive only: the segment budget.
-            time_budget: Adaptive only: no new level starts after this many seconds. When a
-                budget stops the refinement first, the best audited plan is returned with
+            tolerance: ``"adaptive"`` only: the relative improvement of J below which
+                refinement stops (> 0; default :data:`~emtraj.adaptive.DEFAULT_TOLERANCE`).
+            max_segments: ``"adaptive"`` only: the segment budget (default
+                :data:`~emtraj.adaptive.DEFAULT_MAX_SEGMENTS`).
+            time_budget: ``"adaptive"`` only: no new level starts after this many seconds, and
+                no single refined solve runs longer (default
+                :data:`~emtraj.adaptive.DEFAULT_TIME_BUDGET`; None: no budget). When a budget
+                stops the refinement first, the best audited plan is returned with
                 ``metadata["tolerance_reached"]`` False.
 
         Raises:
@@ -221,8 +232,8 @@ class Planner(OnProblem):
                 every run's status.
         """
         with reporting(progress):
-            adaptive = None if segments is not None else AdaptiveOptions(
-                tolerance=tolerance, max_segments=max_segments, time_budget=time_budget)
+            adaptive = _adaptive_options(spline, segments, tolerance, max_segments,
+                                         time_budget)
             return self._plan(start, goal, mu, spline, segments, intervals_per_segment, solver,
                               starts, motors, max_refinements, derivatives, solver_options,
                               adaptive)
@@ -614,9 +625,34 @@ def _waypoints(task: Task, free: np.ndarray, robot: Robot) -> np.ndarray:
 
 
 def _check_spline(kind: str) -> str:
-    if kind not in SEGMENT_SEARCH:
-        raise TaskError(f"unknown spline kind {kind!r}; use 'quintic' or 'cubic'")
+    if kind not in SEGMENT_SEARCH and kind != ADAPTIVE:
+        raise TaskError(f"unknown spline kind {kind!r}; use 'quintic', 'cubic' or 'adaptive'")
     return kind
+
+
+def _adaptive_options(
+    spline: str, segments: int | Sequence[int] | None, tolerance: float | None,
+    max_segments: int | None, time_budget: float | None,
+) -> AdaptiveOptions | None:
+    """The adaptive strategy's options for ``spline="adaptive"``, None for the paper's
+    families (which take none of them).
+    """
+    if spline != ADAPTIVE:
+        given = [name for name, value in (("tolerance", tolerance),
+                                          ("max_segments", max_segments),
+                                          ("time_budget", time_budget)) if value is not None]
+        if given:
+            raise TaskError(f"{', '.join(given)}: only for spline='adaptive' (the paper's "
+                            f"{spline} family has a fixed number of segments)")
+        return None
+    if segments is not None:
+        raise TaskError("segments: not with spline='adaptive', which chooses its own; give "
+                        "max_segments for a budget, or spline='quintic' for a fixed count")
+    return AdaptiveOptions(
+        tolerance=DEFAULT_TOLERANCE if tolerance is None else tolerance,
+        max_segments=DEFAULT_MAX_SEGMENTS if max_segments is None else max_segments,
+        time_budget=DEFAULT_TIME_BUDGET if time_budget is None else time_budget,
+    )
 
 
 def _segment_candidates(kind: str, segments: int | Sequence[int] | None) -> tuple[int, ...]:
@@ -647,10 +683,7 @@ def planner_for(robot: Robot) -> Planner:
 
 def plan(robot: Robot, start: Any, goal: Any, *, mu: float = 1.0, spline: str = "quintic",
          segments: int | Sequence[int] | None = None, **options: Any) -> Solution:
-    """Plan an optimal point-to-point trajectory (eqs. 12–15); see :meth:`Planner.plan`.
-
-    Without ``segments``: the adaptive B-spline strategy (:mod:`emtraj.adaptive`).
-    """
+    """Plan an optimal point-to-point trajectory (eqs. 12–15); see :meth:`Planner.plan`."""
     return planner_for(robot).plan(start, goal, mu=mu, spline=spline, segments=segments, **options)
 
 

@@ -28,7 +28,7 @@ def main(argv: list[str]) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
 
     robot = emtraj.load_robot("scara_irccyn")
-    solution = emtraj.plan(robot, START, GOAL, mu=MU, spline="quintic", segments=5)
+    solution = emtraj.plan(robot, START, GOAL, mu=MU, spline="quintic")
 
     print(f"{robot.name}: quintic spline, {solution.segments} segments, μ = {MU}")
     print(f"  transfer time T_f = {solution.duration:.4f} s, cost J = {solution.cost:.4f} s")

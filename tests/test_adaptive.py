@@ -92,7 +92,7 @@ def test_a_bad_family_is_refused(args, message):
 @pytest.fixture(scope="module")
 def adaptive_plan(scara):
     """Task 3 at μ = 0.6 with the default planner, refined twice at most (a segment budget)."""
-    return emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=22)
+    return emtraj.plan(scara, *SCARA_TASK3, mu=0.6, spline="adaptive", max_segments=22)
 
 
 def test_the_default_plan_is_an_audited_adaptive_bspline(adaptive_plan):
@@ -151,26 +151,30 @@ def test_altered_control_points_in_a_file_are_refused(adaptive_plan, tmp_path):
 def test_a_bad_tolerance_is_refused_before_anything_is_built(scara):
     for bad in (0.0, -0.01, math.nan, math.inf):
         with pytest.raises(emtraj.TaskError, match="tolerance"):
-            emtraj.plan(scara, *SCARA_TASK3, mu=1.0, tolerance=bad)
+            emtraj.plan(scara, *SCARA_TASK3, mu=1.0, spline="adaptive", tolerance=bad)
 
 
 # -- the second stage at μ = 1 ------------------------------------------------------------------
 
 
-def test_the_second_stage_keeps_idle_ur5_joints_still():
-    """The UR5's base swings 2 rad; the wrists are commanded 0 -> 0 (or hold): minimum time
-    leaves them free, the second stage's least energy keeps them within a small band."""
+def test_the_second_stage_keeps_idle_joints_still():
+    """The UR5 (shoulder lift, elbow and first wrist locked) swings its base 2 rad; its other two
+    wrists are commanded 0 -> 0: minimum time leaves them free, the second stage's least energy
+    keeps them within a small band while T_f stays within its tolerance of the first stage's,
+    and takes less energy than the first stage's plan (measured: 11 % less).
+    (On the SCARA an idle elbow is not free: folding it shortens the swing of the base.)
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the URDF's placeholder transmissions
-        robot = load_robot(ROBOTS / "ur5")
-    start = (0.0, -1.57, 1.57, -1.57, -1.57, 0.0)
-    goal = (2.0, -1.57, 1.57, -1.57, -1.57, 0.0)
-    plan = emtraj.plan(robot, start, goal, mu=1.0, max_segments=8)
+        robot = load_robot(ROBOTS / "ur5", lock={"shoulder_lift_joint": -1.57,
+                                                "elbow_joint": 1.57, "wrist_1_joint": -1.57})
+    start, goal = (0.0, -1.57, 0.0), (2.0, -1.57, 0.0)
+    plan = emtraj.plan(robot, start, goal, mu=1.0, spline="adaptive", max_segments=8)
     second = plan.metadata["second_stage"]
     assert second["applied"], second
     first = second["first_stage_duration"]
     assert first <= plan.duration <= first * (1 + SECOND_STAGE_TOLERANCE) * (1 + 1e-7)
-    assert plan.energy <= second["first_stage_energy"]
+    assert plan.energy <= 0.95 * second["first_stage_energy"]
     q = plan.evaluate(plan.audit_times()).q
     idle = q[:, 1:] - np.asarray(start)[1:]
     assert np.max(np.abs(idle)) < 0.05, np.max(np.abs(idle), axis=0)
@@ -192,9 +196,10 @@ def run(capsys, *argv):
     (["--tolerance", "nan"], "--tolerance: 'nan' is not a number"),
     (["--max-segments", "4"], "--max-segments: got 4, expected an integer in [8,"),
     (["--time-budget", "0"], "--time-budget 0: expected a positive number of seconds"),
+    (["--segments", "12"], "--segments: not with --spline adaptive"),
 ])
 def test_bad_refinement_options_are_one_line_and_exit_2(capsys, argv, message):
-    code, out, err = run(capsys, "plan", SCARA, "--task", "3", *argv)
+    code, out, err = run(capsys, "plan", SCARA, "--task", "3", "--spline", "adaptive", *argv)
     assert code == 2, (out, err)
     assert message in err and len(err.strip().splitlines()) == 1, err
 
@@ -202,6 +207,7 @@ def test_bad_refinement_options_are_one_line_and_exit_2(capsys, argv, message):
 def test_a_time_budget_returns_the_best_plan_with_a_warning(capsys, tmp_path):
     out_json = tmp_path / "plan.json"
     code, out, err = run(capsys, "plan", SCARA, "--task", "3", "--mu", "0.6", "--quiet",
+                         "--spline", "adaptive",
                          "--time-budget", "0.001", "--json", str(out_json))
     assert code == 0, err
     assert "warning: the refinement stopped (--time-budget reached)" in err, err
@@ -209,9 +215,26 @@ def test_a_time_budget_returns_the_best_plan_with_a_warning(capsys, tmp_path):
     assert load_solution(out_json).feasible
 
 
+@pytest.mark.parametrize("argv", [["--tolerance", "0.01"], ["--max-segments", "12"],
+                                  ["--time-budget", "5"]])
+def test_refinement_options_need_the_adaptive_family(capsys, argv):
+    code, out, err = run(capsys, "plan", SCARA, "--task", "3", *argv)
+    assert code == 2, (out, err)
+    assert f"{argv[0]}: only with --spline adaptive" in err, err
+    assert len(err.strip().splitlines()) == 1, err
+
+
+def test_in_python_too(scara):
+    with pytest.raises(emtraj.TaskError, match="tolerance: only for spline='adaptive'"):
+        emtraj.plan(scara, *SCARA_TASK3, mu=1.0, tolerance=0.01)
+    with pytest.raises(emtraj.TaskError, match="segments: not with spline='adaptive'"):
+        emtraj.plan(scara, *SCARA_TASK3, mu=1.0, spline="adaptive", segments=12)
+
+
 def test_nothing_feasible_is_exit_1(capsys, tmp_path):
     csv = tmp_path / "never.csv"
     code, _, err = run(capsys, "plan", SCARA, "--task", "2", "--max-duration", "0.5",
+                       "--spline", "adaptive",
                        "--quiet", "--csv", str(csv))
     assert code == 1, err
     assert not csv.exists()

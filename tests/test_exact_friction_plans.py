@@ -41,12 +41,10 @@ def _assert_within(solution: emtraj.Solution, what: str) -> None:
 
 @pytest.fixture(scope="module")
 def default_plans(scara):
-    """README's main job (default options: the adaptive B-spline) and Table 2's tasks at μ = 1
-    (adaptive, within a segment budget that keeps the suite short)."""
+    """README's main job and Table 2's tasks at μ = 1, default options."""
     plans = {"README: task 1, μ = 0.6": emtraj.plan(scara, *TASKS[1], mu=0.6)}
     for task in (1, 2, 3):
-        plans[f"task {task}, μ = 1"] = emtraj.plan(scara, *TASKS[task], mu=1.0,
-                                                  max_segments=16)
+        plans[f"task {task}, μ = 1"] = emtraj.plan(scara, *TASKS[task], mu=1.0)
     return plans
 
 
