@@ -67,6 +67,12 @@ SWITCHING_LIMITS = ("current", "voltage", "current_rate")
 #: 300 made re-solves after an audit tightening fail on SCARA task 1).
 REFINED_MAX_ITER = 1000
 
+#: Audit failures repaired within a refined level (level 0 gets the planner's ``max_refinements``).
+REFINED_MAX_REFINEMENTS = 3
+
+#: The least wall time [s] a refined solve is given when the time budget is nearly spent.
+MIN_SOLVE_SECONDS = 1.0
+
 #: IPOPT options of the refined levels, which start from the previous level's optimum.
 REFINED_IPOPT: dict[str, Any] = {"max_iter": REFINED_MAX_ITER}
 
@@ -188,22 +194,21 @@ def plan_adaptive(
     common: dict[str, Any] = {"solver": solver, "motors": motors, "derivatives": derivatives,
                               "max_refinements": max_refinements, "tightening": "local",
                               "lazy_means": True}
-    # Refined levels and the second stage: no single solve outlasts the time budget (one cap
-    # for all of them, so that the second stage reuses its level's solver).
-    refined_ipopt = dict(REFINED_IPOPT) | (
-        {"max_wall_time": float(options.time_budget)} if options.time_budget else {})
-    refined_options = (merged({"ipopt": refined_ipopt}, solver_options)
-                       if solver == "ipopt" else solver_options)
     levels: list[RefinementLevel] = []
     best: Solution | None = None
+    best_options = solver_options
     stopped_by = "levels"
     for level in range(options.max_levels + 1):
         report("level", f"adaptive B-spline, level {level}: {family.segments} segments")
-        level_options = solver_options if level == 0 else refined_options
+        level_options, level_common = solver_options, common
+        if level > 0:
+            level_options = _refined_options(solver, solver_options, options, started)
+            level_common = common | {"max_refinements": min(max_refinements,
+                                                            REFINED_MAX_REFINEMENTS)}
         try:
             outcome = planner.solve_family(
                 task, family, _intervals(family, options), guesses,
-                solver_options=level_options, **common,
+                solver_options=level_options, **level_common,
             )
         except InfeasibleTrajectoryError as exc:
             if best is None:
@@ -211,7 +216,7 @@ def plan_adaptive(
             # a refined level that passes no audit ends the refinement: the best so far stands
             levels.append(RefinementLevel(family.segments, math.inf, math.nan, False, 0.0, 0.0,
                                           str(exc)))
-            stopped_by = "infeasible_level"
+            stopped_by = "time_budget" if _spent(options, started) else "infeasible_level"
             break
         levels.append(RefinementLevel(
             family.segments, outcome.cost, outcome.duration, True,
@@ -219,15 +224,13 @@ def plan_adaptive(
         ))
         previous = best
         if best is None or outcome.cost < best.cost:
-            best = outcome
+            best, best_options = outcome, level_options
         if previous is not None and (previous.cost - outcome.cost) < options.tolerance * abs(
             previous.cost
         ):
             stopped_by = "tolerance"
             break
-        if options.time_budget is not None and (
-            time.perf_counter() - started > options.time_budget
-        ):
+        if _spent(options, started):
             stopped_by = "time_budget"
             break
         refined = _refine(best, options)
@@ -249,7 +252,8 @@ def plan_adaptive(
     if task.mu == 1.0 and options.second_stage:
         report("second_stage", f"second stage: least energy within "
                f"{100 * SECOND_STAGE_TOLERANCE:g} % of the minimum time")
-        best, second = _second_stage(planner, task, best, common, refined_options, options)
+        # on the best level's NLP and solver, with its options (no rebuild)
+        best, second = _second_stage(planner, task, best, common, best_options, options)
         metadata["second_stage"] = second
         solve_time += second.get("solve_time", 0.0)
         build_time += second.get("build_time", 0.0)
@@ -258,6 +262,29 @@ def plan_adaptive(
         starts=len(starts),
     )
     return dataclasses.replace(best, stats=stats, metadata=best.metadata | metadata)
+
+
+def _spent(options: AdaptiveOptions, started: float) -> bool:
+    """Whether the time budget is used up."""
+    return options.time_budget is not None and (
+        time.perf_counter() - started >= options.time_budget)
+
+
+def _refined_options(
+    solver: str, solver_options: Mapping[str, Any] | None, options: AdaptiveOptions,
+    started: float,
+) -> Mapping[str, Any] | None:
+    """A refined level's solver options: :data:`REFINED_IPOPT`, and IPOPT's wall time capped
+    at what is left of the time budget (each level has a new NLP, so a new cap costs nothing);
+    the caller's options win.
+    """
+    if solver != "ipopt":
+        return solver_options
+    ipopt = dict(REFINED_IPOPT)
+    if options.time_budget is not None:
+        left = options.time_budget - (time.perf_counter() - started)
+        ipopt["max_wall_time"] = max(left, MIN_SOLVE_SECONDS)
+    return merged({"ipopt": ipopt}, solver_options)
 
 
 def _intervals(family: BSplineFamily, options: AdaptiveOptions) -> int:
