@@ -7,8 +7,10 @@ constraints (Chettibi & Lemoine, 2007).
 >>> solution.duration, solution.audit.feasible                            # doctest: +SKIP
 """
 
+from .adaptive import AdaptiveOptions
 from .audit import Audit, FrictionFlip, LimitCheck, audit_trajectory
 from .binding import BindingSpan
+from .bspline import BSplineFamily
 from .catalog import (
     Catalog,
     CatalogAmplifier,
@@ -56,9 +58,11 @@ from .version import __version__
 
 __all__ = [
     "DEFAULT_CONSTRAINTS",
+    "AdaptiveOptions",
     "Amplifier",
     "Audit",
     "AuditedTrajectory",
+    "BSplineFamily",
     "BindingSpan",
     "Constraint",
     "Catalog",

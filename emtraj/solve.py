@@ -156,7 +156,8 @@ class Planner(OnProblem):
                   spline.degree)
         key = (family, intervals_per_segment, tuple(extra_points), means)
         if key not in self._problems:
-            report("nlp", f"building the NLP: {spline} family, {spline.segments} segments, "
+            label = f"{spline.kind} spline" if spline.kind in SPLINE_KINDS else "B-spline"
+            report("nlp", f"building the NLP: {label}, {spline.segments} segments, "
                    f"{intervals_per_segment} intervals per segment"
                    + (f", {len(extra_points)} extra points" if extra_points else ""))
             specific = [k for k in self._problems if k[2] or k[0][0] not in SPLINE_KINDS]
