@@ -115,13 +115,17 @@ def derivative_mode(requested: str, method: str, dof: int) -> str:
 
 
 def spline_nlpsol_options(
-    method: str, dof: int, derivatives: str, overrides: Mapping[str, Any] | None
+    method: str, dof: int, derivatives: str, overrides: Mapping[str, Any] | None,
+    banded: bool = False,
 ) -> tuple[str, dict[str, Any]]:
-    """The CasADi plugin and options of the spline NLP (without the derivative functions)."""
+    """The CasADi plugin and options of the spline NLP (without the derivative functions);
+    ``banded`` for a family whose control points act locally (a B-spline), whose KKT systems
+    MUMPS orders best by itself (METIS there: 2.6× slower per iteration on the UR5).
+    """
     expand = dof <= EXPAND_MAX_DOF
     if method == "ipopt":
-        ipopt = merged(IPOPT_OPTIONS, STRUCTURED_IPOPT_OPTIONS if derivatives == "structured"
-                       else None)
+        ipopt = merged(IPOPT_OPTIONS, STRUCTURED_IPOPT_OPTIONS
+                       if derivatives == "structured" and not banded else None)
         defaults: dict[str, Any] = {"expand": expand, "print_time": False, "ipopt": ipopt}
         return "ipopt", merged(defaults, overrides)
     defaults = dict(SQP_OPTIONS, expand=expand, print_time=False)

@@ -21,6 +21,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from scipy.sparse import csc_matrix
 
 from .. import interrupt
 from ..constraints import DEFAULT_CONSTRAINTS, Constraint
@@ -40,7 +41,7 @@ from ..ocp import (
 from ..ocp.options import check_solver, derivative_mode, options_key, spline_nlpsol_options
 from ..robot import Robot
 from ..signals import assemble_signals
-from ..splines import Spline
+from ..splines import SPLINE_KINDS, Spline
 from .structured import structured_derivatives
 
 #: The relative step of :meth:`SplineTranscription.movable_rows` [-].
@@ -145,7 +146,8 @@ class SplineTranscription(OnProblem):
         assert waypoints.shape == (n_wp, n)
         # joint-major (n, n_points), the layout of the mapped per-point electromechanics
         q, qd, qdd, qddd = (
-            ca.mtimes(ca.DM(self.bases[k]), waypoints).T / duration**k for k in range(4)
+            ca.mtimes(_basis_matrix(self.bases[k], self.spline), waypoints).T / duration**k
+            for k in range(4)
         )
         # the links' torque and its rate at every point; the rotors' J_m·N² (parameters), the
         # friction (and its envelope) and the electrical model are added outside, in _outer
@@ -156,7 +158,7 @@ class SplineTranscription(OnProblem):
 
         self._x = ca.vertcat(duration, free)
         self._p = p.vector
-        self._nlp = {"x": self._x, "p": self._p, "f": cost, "g": rows.g()}
+        self._nlp = {"x": self._x, "p": self._p, "f": cost, "g": ca.densify(rows.g())}
         self._lbg, self._ubg = rows.bounds()
         self._blocks = rows.blocks
         self._kinematics = ca.vertcat(*kinematics)
@@ -231,7 +233,9 @@ class SplineTranscription(OnProblem):
         key = (method, mode, options_key(options))
         if key not in self._solvers:
             started = time.perf_counter()
-            plugin, nlp_options = spline_nlpsol_options(method, self.robot.dof, mode, options)
+            plugin, nlp_options = spline_nlpsol_options(
+                method, self.robot.dof, mode, options,
+                banded=self.spline.kind not in SPLINE_KINDS)
             if mode == "structured":
                 nlp_options.update(self.derivative_functions())
             self._solvers[key] = ca.nlpsol(f"emtraj_{method}", plugin, self._nlp, nlp_options)
@@ -330,3 +334,14 @@ class TrajectoryProblem(SplineTranscription):
             OptimalControlProblem(robot, tuple(constraints), duration_bounds), spline,
             intervals_per_segment, extra_points,
         )
+
+
+def _basis_matrix(basis: np.ndarray, spline: Spline) -> ca.DM:
+    """The basis matrix as CasADi takes it: sparse for a family whose control points act
+    locally (a B-spline: each grid point sees degree + 1 of them, so the Jacobian and Hessian
+    are banded and IPOPT's factorisation stays cheap as spans are added), dense for the paper's
+    interpolating families (each segment depends on every waypoint; kept bit for bit).
+    """
+    if spline.kind in SPLINE_KINDS:
+        return ca.DM(basis)
+    return ca.DM(csc_matrix(basis))
