@@ -9,6 +9,23 @@ to :meth:`Planner.plan` as ``motors=``, so only a change of the joints' friction
 of the links' model) builds another Planner. Warm starts: each worker also keeps, per task,
 the plans it solved with their normalised parameter vectors (:func:`parameter_point`); a
 candidate starts from the nearest one's T_f and control points (:class:`NeighbourStore`).
+
+The warm-start guard: a solve started from one neighbour's plan may converge to a worse local
+optimum than the default starts reach (on the SCARA catalogue sweep, 35 % longer on one task),
+and nothing in the solver's answer says so. After each warm-started solve, the guard looks for
+a witness: each of the :data:`GUARD_NEIGHBOURS` nearest stored plans, its path unchanged and its
+time scaled uniformly to T_w / (1 + :data:`GUARD_MARGIN`) (T_w the warm plan's T_f), is audited
+densely under this candidate's drives (:func:`~emtraj.audit.audit_trajectory`, the audit every
+plan passes). A stretched plan that passes, with J below J_w / (1 + GUARD_MARGIN), is a feasible
+trajectory of the same spline family better than the warm plan by more than the margin: proof
+that the warm solve stopped in a worse optimum. Only then is the task solved again from the
+default starts, and the better audited plan (smaller J) kept. A second, cheaper trigger: the
+warm plan's J exceeds the J of the neighbour it started from by more than the margin (a
+candidate weaker than its neighbour then pays one cold solve it did not need). The witness
+test never fires on a warm
+plan that is optimal to within the margin, and costs a few dense audits (no solve) otherwise;
+it can miss a worse optimum when no stored path, time-scaled, beats it (the starts the guard
+could try are only the solved neighbours').
 """
 
 from __future__ import annotations
@@ -26,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from ..audit import audit_trajectory
 from ..constraints import DEFAULT_CONSTRAINTS
 from ..errors import EmtrajError, InfeasibleTrajectoryError, TaskError
 from ..motors import Motor, MotorParameters, MotorTable, motor_table_from_dict
@@ -48,6 +66,16 @@ WARM_STARTS = ("off", "nearest", "add")
 
 #: Solved plans a worker keeps per task for warm starts (oldest dropped first).
 NEIGHBOURS_KEPT = 64
+
+#: The warm-start guard's margin (dimensionless, a fraction of J [s]): a warm plan is re-solved
+#: from the default starts only when a stored neighbour's path, time-scaled, is feasible and
+#: better by more than this. 0.5 %: below the gaps that reorder a catalogue ranking (the SCARA
+#: sweep's best candidate lost 0.75 % warm), above the solver's tolerance, so that a neighbour
+#: path that merely matches the warm plan never triggers a solve.
+GUARD_MARGIN = 0.005
+
+#: How many of the nearest stored plans the guard stretches and audits (one dense audit each).
+GUARD_NEIGHBOURS = 4
 
 
 @dataclass(frozen=True)
@@ -92,6 +120,9 @@ class TaskOutcome:
     rms: dict[str, float] = field(default_factory=dict)
     """Joint -> I_rms / Ī_c over the move (eq. 14f)."""
     error: str | None = None
+    resolved: bool = False
+    """Whether the task was solved again from the default starts after a warm-started solve
+    (because it failed, or because the guard found a better stretched neighbour)."""
 
 
 @dataclass(frozen=True)
@@ -110,6 +141,11 @@ class Evaluation:
     """[s] in the worker."""
     built: bool = False
     """Whether a new Planner had to be built for this candidate."""
+
+    @property
+    def resolved(self) -> int:
+        """Tasks solved again from the default starts after their warm-started solve."""
+        return sum(o.resolved for o in self.tasks)
 
 
 def motor_table_to_dict(table: MotorTable) -> dict[str, Any]:
@@ -153,21 +189,40 @@ class NeighbourStore:
     """The plans a worker solved for one study and task, by parameter point."""
 
     points: list[np.ndarray] = field(default_factory=list)
-    guesses: list[StartingGuess] = field(default_factory=list)
+    solutions: list[Solution] = field(default_factory=list)
 
     def add(self, point: np.ndarray, solution: Solution) -> None:
         """Keep ``solution`` as a warm start for candidates near ``point``."""
         self.points.append(point)
-        self.guesses.append(StartingGuess.from_solution(solution))
+        self.solutions.append(solution)
         if len(self.points) > NEIGHBOURS_KEPT:
-            del self.points[0], self.guesses[0]
+            del self.points[0], self.solutions[0]
+
+    def nearest_plans(self, point: np.ndarray, count: int = 1) -> list[Solution]:
+        """The ``count`` plans solved nearest to ``point`` (Euclidean in
+        :func:`parameter_point`), nearest first.
+        """
+        distances = [float(np.linalg.norm(p - point)) for p in self.points]
+        return [self.solutions[i] for i in np.argsort(distances, kind="stable")[:count]]
 
     def nearest(self, point: np.ndarray) -> StartingGuess | None:
-        """The plan solved nearest to ``point`` (Euclidean in :func:`parameter_point`)."""
-        if not self.points:
-            return None
-        distances = [float(np.linalg.norm(p - point)) for p in self.points]
-        return self.guesses[int(np.argmin(distances))]
+        """The starting guess of the plan solved nearest to ``point``."""
+        plans = self.nearest_plans(point)
+        return StartingGuess.from_solution(plans[0]) if plans else None
+
+    def witness(self, point: np.ndarray, robot: Robot, params: MotorParameters, mu: float,
+                warm: Solution) -> Solution | None:
+        """A stored plan near ``point``, time-scaled to T_w / (1 + :data:`GUARD_MARGIN`), that
+        passes the dense audit under ``params`` with J at most J_w / (1 + GUARD_MARGIN) (T_w, J_w
+        [s] of the ``warm`` plan); None when none of the :data:`GUARD_NEIGHBOURS` nearest does.
+        """
+        duration = warm.duration / (1.0 + GUARD_MARGIN)
+        for plan in self.nearest_plans(point, GUARD_NEIGHBOURS):
+            stretched = dataclasses.replace(plan, robot=robot, duration=duration, motors=params)
+            audit = audit_trajectory(robot, stretched, params, plan.constraints, mu=mu)
+            if audit.feasible and audit.cost <= warm.cost / (1.0 + GUARD_MARGIN):
+                return dataclasses.replace(stretched, audit=audit, cost=audit.cost)
+        return None
 
 
 class _WorkerCache(threading.local):
@@ -224,8 +279,11 @@ def neighbours(spec: StudySpec, task: DesignTask) -> NeighbourStore:
 
 
 def plan_task(spec: StudySpec, planner: Planner, task: DesignTask,
-              params: MotorParameters) -> Solution:
-    """One task's plan for one candidate, warm-started as ``spec.warm_start`` says."""
+              params: MotorParameters) -> tuple[Solution, bool]:
+    """One task's plan for one candidate, warm-started as ``spec.warm_start`` says, and whether
+    it was solved again from the default starts after the warm start (failed, or the guard of
+    the module docstring found a witness).
+    """
     store = neighbours(spec, task) if spec.warm_start != "off" else None
     point = parameter_point(params)
     guess = store.nearest(point) if store is not None else None
@@ -234,7 +292,8 @@ def plan_task(spec: StudySpec, planner: Planner, task: DesignTask,
         return planner.plan(task.start, task.goal, mu=spec.mu, spline=spec.spline,
                             segments=spec.segments, motors=params, starts=starts)
 
-    if guess is None:
+    resolved = False
+    if store is None or guess is None:
         solution = solve(DEFAULT_STARTS)
     elif spec.warm_start == "add":
         solution = solve((guess, *DEFAULT_STARTS))
@@ -242,10 +301,21 @@ def plan_task(spec: StudySpec, planner: Planner, task: DesignTask,
         try:
             solution = solve((guess,))
         except InfeasibleTrajectoryError:
-            solution = solve(DEFAULT_STARTS)
+            solution, resolved = solve(DEFAULT_STARTS), True
+        else:
+            source = store.nearest_plans(point)[0]
+            if (solution.cost > source.cost * (1.0 + GUARD_MARGIN)
+                    or store.witness(point, planner.robot, params, spec.mu, solution) is not None):
+                resolved = True
+                try:
+                    cold = solve(DEFAULT_STARTS)
+                except InfeasibleTrajectoryError:
+                    cold = solution
+                if cold.cost < solution.cost:
+                    solution = cold
     if store is not None:
         store.add(point, solution)
-    return solution
+    return solution, resolved
 
 
 def evaluate(spec: StudySpec, candidate: Candidate) -> Evaluation:
@@ -274,7 +344,7 @@ def solve_candidate(spec: StudySpec, candidate: Candidate,
     failure = ""
     for task in spec.tasks:
         try:
-            solution = plan_task(spec, planner, task, params)
+            solution, resolved = plan_task(spec, planner, task, params)
         except (InfeasibleTrajectoryError, TaskError) as exc:
             outcomes.append(TaskOutcome(task.name, error=str(exc)))
             failure = failure or f"task '{task.name}': {exc}"
@@ -282,7 +352,8 @@ def solve_candidate(spec: StudySpec, candidate: Candidate,
         worst = {name: (c.ratio, c.joint)
                  for name, c in solution.audit.worst_by_constraint().items()}
         rms = {c.joint: c.ratio for c in solution.audit.checks if c.constraint == "rms_current"}
-        outcomes.append(TaskOutcome(task.name, solution.duration, solution.cost, worst, rms))
+        outcomes.append(TaskOutcome(task.name, solution.duration, solution.cost, worst, rms,
+                                    resolved=resolved))
         if keep:
             solutions[task.name] = solution
     status = "infeasible" if failure else "feasible"

@@ -30,7 +30,10 @@ Objective = str | Callable[[dict[str, Any]], float]
 
 
 def columns(joints: Sequence[str], tasks: Sequence[DesignTask]) -> list[str]:
-    """The output columns (units in the names)."""
+    """The output columns (units in the names). ``resolved_cold`` counts the candidate's tasks
+    solved again from the default starts after a warm-started solve (it failed, or the
+    warm-start guard of :mod:`emtraj.design.evaluate` proved it a worse optimum).
+    """
     cols = ["rank", "candidate", "status", "reason", "objective", "cycle_time_s", "cost_s",
             "drive_mass_kg"]
     for j in joints:
@@ -40,7 +43,7 @@ def columns(joints: Sequence[str], tasks: Sequence[DesignTask]) -> list[str]:
     for c in CONSTRAINT_NAMES:
         cols += [f"worst.{c}", f"worst.{c}.joint"]
     cols += [f"rms_over_Ic.{j}" for j in joints]
-    cols += ["plans", "wall_s"]
+    cols += ["resolved_cold", "plans", "wall_s"]
     return cols
 
 
@@ -52,7 +55,8 @@ def row_of(evaluation: Evaluation, candidate: Candidate, joints: Sequence[str],
         "reason": evaluation.reason, "objective": math.nan,
         "cycle_time_s": cycle_time(evaluation, tasks),
         "cost_s": weighted_cost(evaluation, tasks), "drive_mass_kg": candidate.drive_mass,
-        "plans": evaluation.plans, "wall_s": evaluation.wall_time,
+        "resolved_cold": evaluation.resolved, "plans": evaluation.plans,
+        "wall_s": evaluation.wall_time,
     }
     choices = {c.joint: c for c in candidate.choices}
     for m in candidate.motors:
