@@ -22,8 +22,8 @@ that the warm solve stopped in a worse optimum. Only then is the task solved aga
 default starts, and the better audited plan (smaller J) kept. A second, cheaper trigger: the
 warm plan's J exceeds the J of the neighbour it started from by more than the margin (a
 candidate weaker than its neighbour then pays one cold solve it did not need). The witness
-test never fires on a warm
-plan that is optimal to within the margin, and costs a few dense audits (no solve) otherwise;
+test never fires on a warm plan that is optimal to within the margin, and costs a few dense
+audits (no solve) otherwise;
 it can miss a worse optimum when no stored path, time-scaled, beats it (the starts the guard
 could try are only the solved neighbours').
 """
