@@ -73,6 +73,9 @@ REFINED_MAX_REFINEMENTS = 3
 #: The least wall time [s] a refined solve is given when the time budget is nearly spent.
 MIN_SOLVE_SECONDS = 1.0
 
+#: The least wall time [s] the second stage is given when the time budget is nearly spent.
+SECOND_STAGE_MIN_SECONDS = 10.0
+
 #: IPOPT options of the refined levels, which start from the previous level's optimum.
 REFINED_IPOPT: dict[str, Any] = {"max_iter": REFINED_MAX_ITER}
 
@@ -252,7 +255,12 @@ def plan_adaptive(
     if task.mu == 1.0 and options.second_stage:
         report("second_stage", f"second stage: least energy within "
                f"{100 * SECOND_STAGE_TOLERANCE:g} % of the minimum time")
-        # on the best level's NLP and solver, with its options (no rebuild)
+        # on the best level's NLP and solver with its options (no rebuild), capped by what is
+        # left of the budget like a refined level; level 0 is uncapped, so its solver is
+        # rebuilt with the cap (the smallest NLP: under 1 s on the UR5)
+        if best_options is solver_options:
+            best_options = _refined_options(solver, solver_options, options, started,
+                                            SECOND_STAGE_MIN_SECONDS)
         best, second = _second_stage(planner, task, best, common, best_options, options)
         metadata["second_stage"] = second
         solve_time += second.get("solve_time", 0.0)
@@ -272,18 +280,18 @@ def _spent(options: AdaptiveOptions, started: float) -> bool:
 
 def _refined_options(
     solver: str, solver_options: Mapping[str, Any] | None, options: AdaptiveOptions,
-    started: float,
+    started: float, floor: float = 0.0,
 ) -> Mapping[str, Any] | None:
     """A refined level's solver options: :data:`REFINED_IPOPT`, and IPOPT's wall time capped
-    at what is left of the time budget (each level has a new NLP, so a new cap costs nothing);
-    the caller's options win.
+    at what is left of the time budget, at least ``floor`` [s] (each level has a new NLP, so a
+    new cap costs nothing); the caller's options win.
     """
     if solver != "ipopt":
         return solver_options
     ipopt = dict(REFINED_IPOPT)
     if options.time_budget is not None:
         left = options.time_budget - (time.perf_counter() - started)
-        ipopt["max_wall_time"] = max(left, MIN_SOLVE_SECONDS)
+        ipopt["max_wall_time"] = max(left, floor, MIN_SOLVE_SECONDS)
     return merged({"ipopt": ipopt}, solver_options)
 
 

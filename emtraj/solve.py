@@ -221,8 +221,9 @@ class Planner(OnProblem):
                 refinement stops (> 0; default :data:`~emtraj.adaptive.DEFAULT_TOLERANCE`).
             max_segments: ``"adaptive"`` only: the segment budget (default
                 :data:`~emtraj.adaptive.DEFAULT_MAX_SEGMENTS`).
-            time_budget: ``"adaptive"`` only: no new level starts after this many seconds, and
-                no single refined solve runs longer (default
+            time_budget: ``"adaptive"`` only: no new level starts after this many seconds, no
+                single refined solve runs longer, and the second stage gets what is left (at
+                least 10 s) (default
                 :data:`~emtraj.adaptive.DEFAULT_TIME_BUDGET`; None: no budget). When a budget
                 stops the refinement first, the best audited plan is returned with
                 ``metadata["tolerance_reached"]`` False.
