@@ -208,14 +208,23 @@ class StudyResult:
         front = self.pareto(x, y)
         ax.plot([r[x] for r in front], [r[y] for r in front], "o-", color="C3",
                 label=f"Pareto front ({len(front)})")
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        ax.set_xlabel(AXIS_LABELS.get(x, x))
+        ax.set_ylabel(AXIS_LABELS.get(y, y))
         ax.grid(alpha=0.3)
         ax.legend()
         fig.tight_layout()
         if path is not None:
             fig.savefig(path, dpi=120)
         return fig
+
+
+#: Axis labels of the Pareto plot for the study's own columns (any other column: its name).
+AXIS_LABELS = {
+    "drive_mass_kg": "drive mass (motors and gearheads) [kg]",
+    "cycle_time_s": "cycle time Σ weight·T_f [s]",
+    "cost_s": "Σ weight·J of eq. (12) [s]",
+    "objective": "objective",
+}
 
 
 def plot_operating_points(solutions: dict[str, Any], motors: Sequence[Any],
@@ -252,8 +261,10 @@ def plot_operating_points(solutions: dict[str, Any], motors: Sequence[Any],
             speed = m.gear_ratio * s.qd[:, j]
             fastest = max(fastest, float(np.max(np.abs(speed))))
             ax.plot(speed, k * s.current[:, j], color=f"C{i + 3}", lw=1.2, label=f"{name}")
-        no_load = min(top, m.voltage_limit / k)
-        ax.set_xlim(-1.15 * max(fastest, 0.25 * no_load), 1.15 * max(fastest, 0.25 * no_load))
+        # the whole envelope, as a datasheet draws it: the speed bound and the voltage line in
+        # view even when the traces use a small part of it
+        span = 1.05 * max(top, fastest)
+        ax.set_xlim(-span, span)
         ax.set_title(f"{joint}: N = {m.gear_ratio:g}")
         ax.set_xlabel("motor speed N·q̇ [rad/s]")
         ax.set_ylabel("motor torque K·I [N·m]")
