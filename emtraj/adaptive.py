@@ -184,7 +184,8 @@ def plan_adaptive(
     ``metadata`` holds ``"levels"`` (one dict per :class:`RefinementLevel`),
     ``"tolerance"``, ``"tolerance_reached"`` (False when a budget stopped the refinement
     first) and ``"stopped_by"`` (``"tolerance"``, ``"max_segments"``, ``"time_budget"``,
-    ``"levels"`` or ``"no_split"``), and at μ = 1 ``"second_stage"``.
+    ``"levels"``, ``"no_split"`` or ``"infeasible_level"``: a refined level passed no audit),
+    and at μ = 1 ``"second_stage"``.
 
     Raises:
         TaskError: An option out of range.
