@@ -5,9 +5,10 @@ on the three Table 2 tasks, every plan audited feasible under the exact friction
 wall time <= 10 s per SCARA case and <= 60 s per UR5 / Panda move.
 
 Every case runs in a fresh process (so that the peak resident memory, ``ru_maxrss``, is that
-case's own and nothing is kept from an earlier case): :func:`emtraj.plan` with its default
-options of ``spline="adaptive"`` (the B-spline of :mod:`emtraj.adaptive`: tolerance 0.2 %,
-at most 48 segments, a 60 s time budget), timed from
+case's own and nothing is kept from an earlier case), once with :func:`emtraj.plan`'s options
+of ``spline="adaptive"`` (the B-spline of :mod:`emtraj.adaptive`: tolerance 0.2 %, at most 48
+segments, a 60 s time budget) and once, side by side, with the paper's quintic and its search
+over 2..6 segments (``spline="quintic"`` without ``segments``), each timed from
 loading the robot to the returned plan (NLP builds included; the compile cache of
 :mod:`emtraj.codegen` is warm after the first case). Printed per case: T_f (μ = 1) or J (μ < 1),
 its ratio to the fine-mesh optimum of issue 10 (SCARA only), the segments it ended with, the
@@ -17,6 +18,7 @@ Run from the repository root::
 
     python benchmarks/benchmark_adaptive.py                 # everything
     python benchmarks/benchmark_adaptive.py --only scara --repeat 3
+    python benchmarks/benchmark_adaptive.py --only arms --methods adaptive
 """
 
 from __future__ import annotations
@@ -56,6 +58,11 @@ ARM_MOVES = {
 }
 
 
+#: The planners compared: emtraj.plan(spline="adaptive"), and the paper's quintic with the
+#: search over segment counts (spline="quintic", no segments: today's default).
+METHODS = ("adaptive", "search")
+
+
 def run_case(case: list) -> dict:
     """One case in this process: plan with the defaults, and return the figures."""
     import numpy as np
@@ -63,6 +70,7 @@ def run_case(case: list) -> dict:
     import emtraj
     from emtraj.paper import TASKS
 
+    method = case[-1]
     started = time.perf_counter()
     if case[0] == "scara":
         task, mu = case[1], case[2]
@@ -72,7 +80,9 @@ def run_case(case: list) -> dict:
         folder, start, goal, mu = ARM_MOVES[case[1]]
         lock = {"panda_finger_joint1": 0.02} if folder == "panda" else None
         robot = emtraj.load_robot(ROBOTS / folder, lock=lock)
-    solution = emtraj.plan(robot, start, goal, mu=mu, spline="adaptive")
+    # the adaptive family, or the paper's quintic with its search over segment counts
+    solution = emtraj.plan(robot, start, goal, mu=mu,
+                           spline="adaptive" if method == "adaptive" else "quintic")
     wall = time.perf_counter() - started
     idle = np.flatnonzero(np.asarray(start) == np.asarray(goal))
     q = solution.evaluate(solution.audit_times()).q
@@ -82,8 +92,8 @@ def run_case(case: list) -> dict:
     return {
         "duration": solution.duration, "cost": solution.cost, "segments": solution.segments,
         "wall": wall, "feasible": solution.audit.feasible,
-        "levels": [level["segments"] for level in solution.metadata["levels"]],
-        "stopped_by": solution.metadata["stopped_by"],
+        "levels": [level["segments"] for level in solution.metadata.get("levels", [])],
+        "stopped_by": solution.metadata.get("stopped_by", "search"),
         "second_stage": bool(second.get("applied", False)),
         "first_stage": second.get("first_stage_duration"),
         "worst": f"{worst.constraint}/{worst.joint} {worst.ratio:.4f}",
@@ -108,29 +118,35 @@ def main() -> None:
     parser.add_argument("--tasks", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--mu", type=float, nargs="+", default=[1.0, 0.6, 0.2])
     parser.add_argument("--repeat", type=int, default=1, help="runs per case (median wall)")
+    parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS),
+                        help="the adaptive family and/or the quintic's search over 2..6 "
+                             "segments (today's default), each case side by side")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: one case, JSON out
     args = parser.parse_args()
     if args.case:
         print(json.dumps(run_case(json.loads(args.case))))
         return
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
-    print(f"{'case':<16} {'mu':>4} {'T_f|J [s]':>10} {'ratio':>7} {'segs':>5} {'wall [s]':>8} "
-          f"{'MB':>5}  levels, stop, worst audited ratio", flush=True)
+    print(f"{'case':<16} {'mu':>4} {'method':>8} {'T_f|J [s]':>10} {'ratio':>7} {'segs':>5} "
+          f"{'wall [s]':>8} {'MB':>5}  levels, stop, worst audited ratio", flush=True)
     cases: list[tuple[str, list, float]] = []
     if args.only != "arms":
-        cases += [(f"scara task {t}", ["scara", t, mu], mu) for mu in args.mu for t in args.tasks]
+        cases += [(f"scara task {t}", ["scara", t, mu, m], mu)
+                  for mu in args.mu for t in args.tasks for m in args.methods]
     if args.only != "scara":
-        cases += [(name, ["arm", name], ARM_MOVES[name][3]) for name in ARM_MOVES]
-    walls: dict[str, list[float]] = {"scara": [], "arm": []}
+        cases += [(name, ["arm", name, m], ARM_MOVES[name][3])
+                  for name in ARM_MOVES for m in args.methods]
+    walls: dict[tuple[str, str], list[float]] = {}
     for name, case, mu in cases:
+        method = case[-1]
         runs = [run_in_child(case) for _ in range(args.repeat)]
         failed = [r for r in runs if isinstance(r, str)]
         if failed:
-            print(f"{name:<16} {mu:>4g}  failed: {failed[0]}", flush=True)
+            print(f"{name:<16} {mu:>4g} {method:>8}  failed: {failed[0]}", flush=True)
             continue
         ok = [r for r in runs if isinstance(r, dict)]
         wall = statistics.median(r["wall"] for r in ok)
-        walls[case[0] if case[0] == "scara" else "arm"].append(wall)
+        walls.setdefault((case[0], method), []).append(wall)
         r = ok[0]
         value = r["duration"] if mu == 1.0 else r["cost"]
         optimum = OPTIMUM.get((case[1], mu)) if case[0] == "scara" else None
@@ -140,13 +156,12 @@ def main() -> None:
             extra += f", idle joints move <= {r['idle_excursion']:.4f}"
         if r["second_stage"]:
             extra += f", stage 1 T_f {r['first_stage']:.4f}"
-        print(f"{name:<16} {mu:>4g} {value:>10.4f} {ratio} {r['segments']:>5} {wall:>8.1f} "
-              f"{r['rss_mb']:>5.0f}  {r['levels']}, {r['stopped_by']}, {r['worst']}{extra}",
-              flush=True)
-    for kind, values in walls.items():
-        if values:
-            print(f"median wall, {kind}: {statistics.median(values):.1f} s over {len(values)} "
-                  "cases")
+        print(f"{name:<16} {mu:>4g} {method:>8} {value:>10.4f} {ratio} {r['segments']:>5} "
+              f"{wall:>8.1f} {r['rss_mb']:>5.0f}  {r['levels']}, {r['stopped_by']}, "
+              f"{r['worst']}{extra}", flush=True)
+    for (kind, method), values in walls.items():
+        print(f"median wall, {kind}, {method}: {statistics.median(values):.1f} s over "
+              f"{len(values)} cases")
     print(f"load average at end {os.getloadavg()[0]:.2f}")
 
 

@@ -7,8 +7,11 @@ strategy plans with a :class:`~emtraj.bspline.BSplineFamily` (by default a quint
 C2 at its breakpoints, so that jerk, current rate and voltage may jump) and refines it by
 levels, each solved and audited by :meth:`emtraj.solve.Planner.solve_family` like a fixed family:
 
-1. level 0: :attr:`AdaptiveOptions.initial_segments` uniform spans, solved from the planner's
-   starting guesses, the best plan that passes the dense audit kept;
+1. level 0: the paper's quintic on :attr:`AdaptiveOptions.initial_segments` uniform segments
+   (or uniform B-spline spans, :attr:`AdaptiveOptions.initial_family`), solved from the
+   planner's starting guesses, the best plan that passes the dense audit kept; a C4 quintic
+   *is* a C2 quintic B-spline on the same breakpoints, so the next level starts from it
+   exactly;
 2. each next level splits, at its middle, every span in which a limit of eq. (14) changes
    activity (a joint's ratio to its current, voltage or current-rate bound crosses
    :data:`ACTIVE_RATIO`), or where the audit found a joint's largest ratio, and which is longer
@@ -16,14 +19,21 @@ levels, each solved and audited by :meth:`emtraj.solve.Planner.solve_family` lik
 3. the new level is warm-started from the last: the old trajectory *is* a member of the new
    family (inserting breakpoints of the same continuity only enlarges a B-spline space, Boehm
    1980), so :meth:`BSplineFamily.project` gives its control points exactly, with the same T_f;
-   only that one start is solved, with at most :data:`REFINED_MAX_ITER` IPOPT iterations;
+   only that one start is solved, with at most :data:`REFINED_MAX_ITER` IPOPT iterations, and
+   from the old solution's multipliers too (:mod:`emtraj.transcription.carry`): IPOPT started
+   from a primal point alone re-centres from a large barrier and wanders off that optimum;
+   a refined solve cut short by its iteration or wall-time cap still offers its last iterate
+   to the audit (``unfinished=True``): on the UR5 minimum time gains most of its T_f in the
+   first tens of iterations;
 4. it stops at the first level whose audited J of eq. (12) improves on the best so far by less
    than the tolerance (relative), or when the segment or time budget is reached, and returns
    the best audited plan of all levels: never worse than level 0.
 
 Audit failures within a level are repaired by row-local tightening (``tightening="local"``:
-only the grid rows next to where a limit was exceeded), and the limits over the whole move (the
-RMS current) join the NLP only when the audit finds them near their bound (``lazy_means``).
+only the grid rows next to where a limit was exceeded), each re-solve started from the last
+run's primal and dual point (``warm=True``), and the limits over the whole move (the RMS
+current) join the NLP only when the audit finds them near their bound (``lazy_means``; once
+in, they stay for the finer levels).
 
 Minimum time (μ = 1) has many optima: joints that do not set T_f may move anyhow. A second stage
 (:data:`SECOND_STAGE_TOLERANCE`) then keeps T_f within that fraction of the first stage's and
@@ -38,6 +48,7 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -48,10 +59,12 @@ from .motors import MotorParameters
 from .ocp import Task
 from .ocp.options import merged
 from .progress import report
+from .splines import Spline, make_spline
 from .trajectory import Solution
+from .transcription.carry import carried_multipliers
 
 if TYPE_CHECKING:  # annotations only: emtraj.solve imports this module
-    from .solve import Planner, StartingGuess
+    from .solve import FamilyRun, Planner, StartingGuess
 
 #: A joint's ratio to its current, voltage or current-rate limit above this counts as the
 #: limit being active [-]; a span in which activity changes is split.
@@ -67,8 +80,24 @@ SWITCHING_LIMITS = ("current", "voltage", "current_rate")
 #: 300 made re-solves after an audit tightening fail on SCARA task 1).
 REFINED_MAX_ITER = 1000
 
-#: Audit failures repaired within a refined level (level 0 gets the planner's ``max_refinements``).
-REFINED_MAX_REFINEMENTS = 3
+#: Audit failures repaired within a refined level (level 0 gets the planner's ``max_refinements``;
+#: the re-solves are warm, 4–160 IPOPT iterations on the SCARA; 3 ended SCARA tasks 1 and 2 at
+#: μ = 1 on a level whose peaks between grid points kept moving).
+REFINED_MAX_REFINEMENTS = 6
+
+#: Refined levels in a row that may be worse than the best before the refinement stops
+#: (SCARA task 2, μ = 1: 20 spans after three repairs 0.6 % slower than 11 spans; the next
+#: level, refined from those 20 spans and started from the 11, goes on improving).
+WORSE_LEVELS = 1
+
+#: Grid intervals per span by default (at μ < 1).
+POINTS_PER_SEGMENT = 4
+
+#: Grid intervals per span by default at μ = 1, where the plan rides its limits nearly
+#: everywhere and their peaks between grid points call for more repairs (SCARA tasks 1 and 2:
+#: T_f within 1.5 % and 1.3 % of the optimum with 4, 0.9 % and 0.4 % with 6, in the same
+#: 60 s budget; at μ < 1, 6 intervals take up to twice as long for 0.1–0.3 % of J).
+MIN_TIME_POINTS_PER_SEGMENT = 6
 
 #: The least wall time [s] a refined solve is given when the time budget is nearly spent.
 MIN_SOLVE_SECONDS = 1.0
@@ -76,8 +105,17 @@ MIN_SOLVE_SECONDS = 1.0
 #: The least wall time [s] the second stage is given when the time budget is nearly spent.
 SECOND_STAGE_MIN_SECONDS = 10.0
 
-#: IPOPT options of the refined levels, which start from the previous level's optimum.
-REFINED_IPOPT: dict[str, Any] = {"max_iter": REFINED_MAX_ITER}
+#: IPOPT options of the refined levels, which start from the previous level's optimum: also
+#: stop where the objective has changed by less than 1e-6 (relative) in each of 10 iterations
+#: in a row at an overall error below 1e-2 (IPOPT's "acceptable" level). Minimum time on a
+#: finer family gains most of its T_f in tens of iterations, then creeps on for hundreds
+#: (UR5 lift, 6 spans: 0.6794 -> 0.5545 s in 20 iterations, 0.5545 -> 0.5544 s in 350 more);
+#: the plan is audited all the same (SCARA task 1, μ = 1: 1.0042 x optimum in 50 s against
+#: 1.0089 in 73 s without).
+REFINED_IPOPT: Mapping[str, Any] = MappingProxyType({
+    "max_iter": REFINED_MAX_ITER, "acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-6,
+    "acceptable_iter": 10,
+})
 
 #: The second stage at μ = 1 keeps T_f within this fraction above the first stage's [-].
 SECOND_STAGE_TOLERANCE = 1e-3
@@ -93,6 +131,15 @@ DEFAULT_MAX_SEGMENTS = 48
 
 #: The default time budget [s] of the refinement (Planner.plan's ``time_budget``).
 DEFAULT_TIME_BUDGET = 60.0
+
+#: Level 0 on the paper's quintic (:attr:`AdaptiveOptions.initial_family`): on the SCARA it
+#: solves in under 1 s where 8 B-spline spans take 3–11 s (two starts, 100–400 IPOPT
+#: iterations each), on the UR5 base swing in 2.4 s where 8 spans took 60–80 s, and the finer
+#: B-spline levels started from it end as close to the optimum (median SCARA wall 13.5 s vs 19 s).
+INITIAL_QUINTIC = "quintic"
+
+#: The families level 0 may take.
+INITIAL_FAMILIES = (INITIAL_QUINTIC, "bspline")
 
 #: The ``spline`` argument that selects this strategy (``emtraj plan --spline adaptive``).
 ADAPTIVE = "adaptive"
@@ -112,12 +159,17 @@ class AdaptiveOptions:
     """Degree of the B-spline family (3 .. 7)."""
     continuity: int = MIN_CONTINUITY
     """Continuity order at every breakpoint (2 .. degree - 1); 2 lets the current rate jump."""
-    initial_segments: int = 8
-    """Uniform spans of level 0."""
+    initial_family: str = INITIAL_QUINTIC
+    """Level 0's family: ``"quintic"``, the paper's C4 quintic (eq. 15) on
+    :attr:`initial_segments` uniform segments, which the B-spline levels hold exactly (it needs
+    :attr:`degree` >= 5); or ``"bspline"``, this B-spline family on uniform spans."""
+    initial_segments: int = 3
+    """Uniform segments of level 0."""
     max_levels: int = 8
     """Levels after level 0."""
-    points_per_segment: int = 4
-    """Intervals of the optimiser's grid per span (an even number) ..."""
+    points_per_segment: int | None = None
+    """Intervals of the optimiser's grid per span (an even number; None:
+    :data:`POINTS_PER_SEGMENT`, or :data:`MIN_TIME_POINTS_PER_SEGMENT` at μ = 1) ..."""
     min_points: int = 64
     """... and at least about this many grid points in all."""
     second_stage: bool = True
@@ -125,6 +177,13 @@ class AdaptiveOptions:
 
     def check(self) -> None:
         """Raise TaskError naming the option that is out of range."""
+        if self.initial_family not in INITIAL_FAMILIES:
+            raise TaskError(f"initial_family {self.initial_family!r}: use "
+                            + " or ".join(repr(f) for f in INITIAL_FAMILIES))
+        if self.initial_family == INITIAL_QUINTIC and self.degree < 5:
+            raise TaskError(f"initial_family 'quintic' needs degree >= 5 (got {self.degree}): a "
+                            "B-spline of lower degree cannot hold a quintic; use "
+                            "initial_family='bspline'")
         tol = self.tolerance
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (
             math.isfinite(tol) and tol > 0.0
@@ -184,7 +243,8 @@ def plan_adaptive(
     ``metadata`` holds ``"levels"`` (one dict per :class:`RefinementLevel`),
     ``"tolerance"``, ``"tolerance_reached"`` (False when a budget stopped the refinement
     first) and ``"stopped_by"`` (``"tolerance"``, ``"max_segments"``, ``"time_budget"``,
-    ``"levels"``, ``"no_split"`` or ``"infeasible_level"``: a refined level passed no audit),
+    ``"levels"``, ``"no_split"``, ``"no_gain"``: :data:`WORSE_LEVELS` + 1 levels in a row
+    were worse than the best, or ``"infeasible_level"``: a refined level passed no audit),
     and at μ = 1 ``"second_stage"``.
 
     Raises:
@@ -193,26 +253,34 @@ def plan_adaptive(
     """
     options.check()
     started = time.perf_counter()
-    family = BSplineFamily.uniform(options.initial_segments, options.degree, options.continuity)
+    family: Spline = (
+        make_spline(INITIAL_QUINTIC, options.initial_segments)
+        if options.initial_family == INITIAL_QUINTIC
+        else BSplineFamily.uniform(options.initial_segments, options.degree, options.continuity))
     guesses = [planner.starting_guess(family, task, motors, s, i) for i, s in enumerate(starts)]
     common: dict[str, Any] = {"solver": solver, "motors": motors, "derivatives": derivatives,
                               "max_refinements": max_refinements, "tightening": "local",
                               "lazy_means": True}
     levels: list[RefinementLevel] = []
-    best: Solution | None = None
+    best: FamilyRun | None = None
     best_options = solver_options
     stopped_by = "levels"
+    carried: dict[str, Any] = {}  # the best level's duals and means, for the next
+    worse = 0  # levels in a row worse than the best
     for level in range(options.max_levels + 1):
-        report("level", f"adaptive B-spline, level {level}: {family.segments} segments")
+        report("level", f"adaptive refinement, level {level}: {_label(family)}, "
+               f"{family.segments} segments")
         level_options, level_common = solver_options, common
         if level > 0:
             level_options = _refined_options(solver, solver_options, options, started)
             level_common = common | {"max_refinements": min(max_refinements,
                                                             REFINED_MAX_REFINEMENTS)}
         try:
-            outcome = planner.solve_family(
-                task, family, _intervals(family, options), guesses,
-                solver_options=level_options, **level_common,
+            run = planner.solve_family_run(
+                task, family, _intervals(family, options, task.mu), guesses,
+                solver_options=level_options, warm=True,
+                deadline=_deadline(options, started) if level else None, unfinished=level > 0,
+                **(level_common | carried),
             )
         except InfeasibleTrajectoryError as exc:
             if best is None:
@@ -222,27 +290,37 @@ def plan_adaptive(
                                           str(exc)))
             stopped_by = "time_budget" if _spent(options, started) else "infeasible_level"
             break
+        outcome = run.solution
         levels.append(RefinementLevel(
             family.segments, outcome.cost, outcome.duration, True,
             outcome.stats.solve_time, outcome.stats.build_time,
         ))
         previous = best
-        if best is None or outcome.cost < best.cost:
-            best, best_options = outcome, level_options
-        if previous is not None and (previous.cost - outcome.cost) < options.tolerance * abs(
-            previous.cost
-        ):
+        if best is None or outcome.cost < best.solution.cost:
+            best, best_options = run, level_options
+        gain = math.inf if previous is None else (
+            (previous.solution.cost - outcome.cost) / abs(previous.solution.cost))
+        # a level worse than the best (its repairs tightened the grid more than its spans
+        # gained) is refined once more, from the best plan: only a second one stops
+        worse = worse + 1 if gain < 0.0 else 0
+        if 0.0 <= gain < options.tolerance:
             stopped_by = "tolerance"
+            break
+        if worse > WORSE_LEVELS:
+            stopped_by = "no_gain"
             break
         if _spent(options, started):
             stopped_by = "time_budget"
             break
-        refined = _refine(best, options)
+        source = outcome if worse else best.solution
+        refined = _refine(source, options)
         if refined is None:
-            stopped_by = ("max_segments" if best.segments >= options.max_segments
+            stopped_by = ("max_segments" if source.segments >= options.max_segments
                           else "no_split")
             break
-        guesses = [(best.duration, refined.project(best.spline, best.waypoints)[1:-1])]
+        guesses = [(best.solution.duration,
+                    refined.project(best.solution.spline, best.solution.waypoints)[1:-1])]
+        carried = _carried(planner, best, refined, _intervals(refined, options, task.mu))
         family = refined
     assert best is not None
     metadata: dict[str, Any] = {
@@ -253,24 +331,62 @@ def plan_adaptive(
     }
     solve_time = sum(level.solve_time for level in levels)
     build_time = sum(level.build_time for level in levels)
+    solution = best.solution
     if task.mu == 1.0 and options.second_stage:
         report("second_stage", f"second stage: least energy within "
                f"{100 * SECOND_STAGE_TOLERANCE:g} % of the minimum time")
-        # on the best level's NLP and solver with its options (no rebuild), capped by what is
-        # left of the budget like a refined level; level 0 is uncapped, so its solver is
-        # rebuilt with the cap (the smallest NLP: under 1 s on the UR5)
-        if best_options is solver_options:
-            best_options = _refined_options(solver, solver_options, options, started,
-                                            SECOND_STAGE_MIN_SECONDS)
-        best, second = _second_stage(planner, task, best, common, best_options, options)
+        # on the best level's NLP and solver (no rebuild) if its IPOPT wall-time cap fits in
+        # what is left of the budget (at least SECOND_STAGE_MIN_SECONDS), else rebuilt with
+        # that cap (level 0's solver has none)
+        floor = SECOND_STAGE_MIN_SECONDS
+        if options.time_budget is not None and not _wall_cap(best_options) <= max(
+            floor, options.time_budget - (time.perf_counter() - started)
+        ):
+            best_options = _refined_options(solver, solver_options, options, started, floor)
+        deadline = _deadline(options, started)
+        if deadline is not None:
+            deadline = max(deadline, time.perf_counter() + floor)
+        solution, second = _second_stage(planner, task, best, common, best_options, options,
+                                         deadline)
         metadata["second_stage"] = second
         solve_time += second.get("solve_time", 0.0)
         build_time += second.get("build_time", 0.0)
     stats = dataclasses.replace(
-        best.stats, solve_time=solve_time, build_time=build_time, segments_tried=len(levels),
-        starts=len(starts),
+        solution.stats, solve_time=solve_time, build_time=build_time,
+        segments_tried=len(levels), starts=len(starts),
     )
-    return dataclasses.replace(best, stats=stats, metadata=best.metadata | metadata)
+    return dataclasses.replace(solution, stats=stats, metadata=solution.metadata | metadata)
+
+
+def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals: int
+             ) -> dict[str, Any]:
+    """What the next level's solve takes from the best run so far: its limits over the move
+    (once they joined the NLP they stay) and its multipliers, carried to the new grid
+    (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
+    carried: on the finer grid the old peaks between points are mostly grid points, and the
+    old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
+    """
+    problem = planner.family_problem(family, intervals, means=run.means)
+    out: dict[str, Any] = {"lazy_means": not run.means}
+    if run.result.lam_x is not None and run.result.lam_g is not None:
+        out["multipliers"] = [carried_multipliers(problem, run.problem, run.result.lam_x,
+                                                  run.result.lam_g)]
+    return out
+
+
+def _label(family: Spline) -> str:
+    return "B-spline" if isinstance(family, BSplineFamily) else f"{family.kind} spline"
+
+
+def _deadline(options: AdaptiveOptions, started: float) -> float | None:
+    """The instant (:func:`time.perf_counter`, s) the time budget ends (None: no budget)."""
+    return None if options.time_budget is None else started + options.time_budget
+
+
+def _wall_cap(solver_options: Mapping[str, Any] | None) -> float:
+    """IPOPT's ``max_wall_time`` [s] in solver options (inf when unset)."""
+    ipopt = (solver_options or {}).get("ipopt") or {}
+    return float(ipopt.get("max_wall_time", math.inf))
 
 
 def _spent(options: AdaptiveOptions, started: float) -> bool:
@@ -296,10 +412,14 @@ def _refined_options(
     return merged({"ipopt": ipopt}, solver_options)
 
 
-def _intervals(family: BSplineFamily, options: AdaptiveOptions) -> int:
-    """Grid intervals per span: at least ``points_per_segment``, and about ``min_points``."""
-    per_segment = max(options.points_per_segment,
-                      int(np.ceil(options.min_points / family.segments)))
+def _intervals(family: Spline, options: AdaptiveOptions, mu: float) -> int:
+    """Grid intervals per span: at least ``points_per_segment`` (by default
+    :data:`POINTS_PER_SEGMENT`, :data:`MIN_TIME_POINTS_PER_SEGMENT` at μ = 1), and about
+    ``min_points`` in all.
+    """
+    least = options.points_per_segment or (
+        MIN_TIME_POINTS_PER_SEGMENT if mu == 1.0 else POINTS_PER_SEGMENT)
+    per_segment = max(least, int(np.ceil(options.min_points / family.segments)))
     return per_segment + per_segment % 2
 
 
@@ -324,10 +444,12 @@ def _event_times(solution: Solution) -> np.ndarray:
 
 def _refine(best: Solution, options: AdaptiveOptions) -> BSplineFamily | None:
     """The best level's family with every span that holds a switching event split at its
-    middle (None when no span can be split within the budget).
+    middle (None when no span can be split within the budget); the quintic of level 0 as the
+    B-spline of the options' degree and continuity on its knots, which holds it exactly.
     """
     family = best.spline
-    assert isinstance(family, BSplineFamily)
+    if not isinstance(family, BSplineFamily):
+        family = BSplineFamily(options.degree, family.knot_fractions, options.continuity)
     duration = best.duration
     events = _event_times(best) / duration
     s = family.knot_fractions
@@ -343,22 +465,29 @@ def _refine(best: Solution, options: AdaptiveOptions) -> BSplineFamily | None:
 
 
 def _second_stage(
-    planner: Planner, task: Task, first: Solution, common: dict[str, Any],
+    planner: Planner, task: Task, first_run: FamilyRun, common: dict[str, Any],
     solver_options: Mapping[str, Any] | None, options: AdaptiveOptions,
+    deadline: float | None,
 ) -> tuple[Solution, dict[str, Any]]:
     """Minimise the energy of eq. (12) with T_f in [T*, T* (1 + tolerance)] on the family of
     the minimum-time plan ``first``, started from it; ``first`` if that fails the audit.
     """
+    first = first_run.solution
     bounds = (first.duration, first.duration * (1.0 + SECOND_STAGE_TOLERANCE))
     energy_task = dataclasses.replace(task, mu=0.0)
     family = first.spline
-    assert isinstance(family, BSplineFamily)
+    # the same NLP: its row tightening and multipliers hold as they are (the multipliers are
+    # those of the minimum-time objective; with them IPOPT stays near the first plan)
+    warm: dict[str, Any] = {"row_scale": first_run.row_scale, "lazy_means": not first_run.means}
+    if first_run.result.lam_x is not None and first_run.result.lam_g is not None:
+        warm["multipliers"] = [(first_run.result.lam_x, first_run.result.lam_g)]
     try:
-        second = planner.solve_family(
-            energy_task, family, _intervals(family, options),
+        second = planner.solve_family_run(
+            energy_task, family, _intervals(family, options, task.mu),
             [(first.duration, first.waypoints[1:-1])], duration_bounds=bounds,
-            solver_options=solver_options, **common,
-        )
+            solver_options=solver_options, warm=True, deadline=deadline, unfinished=True,
+            **(common | warm),
+        ).solution
     except InfeasibleTrajectoryError as exc:
         return first, {"applied": False, "reason": str(exc), "tolerance":
                        SECOND_STAGE_TOLERANCE}

@@ -415,9 +415,11 @@ def _family_text(solution: Any) -> str:
     after 4 levels".
     """
     family = solution.spline
-    if solution.spline_kind != "bspline":
-        return f"{solution.spline_kind} spline, {solution.segments} segments"
     levels = solution.metadata.get("levels")
+    if solution.spline_kind != "bspline":
+        first = " (the adaptive refinement's level 0: no finer level improved it)" if (
+            isinstance(levels, list)) else ""
+        return f"{solution.spline_kind} spline, {solution.segments} segments{first}"
     after = f" after {len(levels)} levels" if isinstance(levels, list) else ""
     return (f"adaptive B-spline (degree {family.degree}, C{int(min(family.continuity, default=2))}"
             f"), {solution.segments} segments{after}")
@@ -426,7 +428,8 @@ def _family_text(solution: Any) -> str:
 def _stopped_by(solution: Any) -> str:
     reasons = {"time_budget": "--time-budget reached", "max_segments": "--max-segments reached",
                "levels": "the most levels", "no_split": "no span left to split",
-               "infeasible_level": "a refined level failed the audit"}
+               "infeasible_level": "a refined level failed the audit",
+               "no_gain": "two finer levels in a row were worse"}
     return reasons.get(str(solution.metadata.get("stopped_by")), "budget reached")
 
 

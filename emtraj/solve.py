@@ -60,6 +60,25 @@ ADAPTIVE_STARTS = 2
 #: IPOPT / sqpmethod return statuses taken as converged.
 CONVERGED = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"}
 
+#: IPOPT statuses of a run cut short by its iteration or wall-time cap: its last iterate is
+#: audited like a converged plan where the caller allows it (``unfinished=True``).
+UNFINISHED = {"Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "User_Requested_Stop"}
+
+
+
+@dataclass(frozen=True)
+class FamilyRun:
+    """What :meth:`Planner.solve_family_run` found: the plan, and the NLP, solver run and row
+    tightening it came from (for a warm start of the next, finer family).
+    """
+
+    solution: Solution
+    problem: SplineTranscription
+    result: RawResult
+    row_scale: np.ndarray | None
+    """The per-row tightening factors of ``problem`` the plan was solved with (None: none)."""
+    means: bool
+    """Whether ``problem`` holds the limits over the whole move (eq. 14f)."""
 
 
 @dataclass(frozen=True)
@@ -370,7 +389,39 @@ class Planner(OnProblem):
         lazy_means: bool = False,
         duration_bounds: tuple[float, float] | None = None,
     ) -> Solution:
-        """The best audited plan of one spline family, from the starting guesses.
+        """The best audited plan of one spline family, from the starting guesses
+        (:meth:`solve_family_run` without the warm starts; its arguments).
+        """
+        return self.solve_family_run(
+            task, spline, intervals, guesses, solver=solver, motors=motors,
+            max_refinements=max_refinements, derivatives=derivatives,
+            solver_options=solver_options, tightening=tightening, lazy_means=lazy_means,
+            duration_bounds=duration_bounds,
+        ).solution
+
+    def solve_family_run(
+        self,
+        task: Task,
+        spline: Spline,
+        intervals: int,
+        guesses: Sequence[tuple[float, np.ndarray]],
+        *,
+        solver: str = "ipopt",
+        motors: MotorParameters | None = None,
+        max_refinements: int = 6,
+        derivatives: str = "auto",
+        solver_options: Mapping[str, Any] | None = None,
+        tightening: str = "constraint",
+        lazy_means: bool = False,
+        duration_bounds: tuple[float, float] | None = None,
+        warm: bool = False,
+        multipliers: Sequence[tuple[np.ndarray, np.ndarray] | None] = (),
+        row_scale: np.ndarray | None = None,
+        deadline: float | None = None,
+        unfinished: bool = False,
+    ) -> FamilyRun:
+        """The best audited plan of one spline family, from the starting guesses, with the NLP
+        and solver run it came from.
 
         Every guess is solved; every converged run is audited densely; when none passes, the
         limits the audit found exceeded are tightened on the grid and the two best runs re-solved
@@ -397,6 +448,20 @@ class Planner(OnProblem):
                 bound (they are always audited): each couples every control point, which makes
                 the Hessian dense and its symbolic build slow.
             duration_bounds: Bounds on T_f [s] for these solves (default: the planner's).
+            warm: Re-solve after a tightening from the last run's primal and dual point (IPOPT
+                with :data:`~emtraj.ocp.options.WARM_START_OPTIONS`): its active set is
+                nearly the new one, so IPOPT need not re-centre from a large barrier.
+            multipliers: Per guess, (``lam_x``, ``lam_g``) of this NLP to start IPOPT from
+                with the guess (None or missing: a cold start).
+            row_scale: Per-row tightening factors (<= 1) of this NLP's rows to start from
+                (``tightening="local"``; e.g. those a run of another objective on the same NLP
+                ended with).
+            deadline: Every IPOPT run stops at this instant (:func:`time.perf_counter`, s),
+                and no re-solve after an audit failure starts after it (the plan then counts
+                as failing its audit).
+            unfinished: Audit the last iterate of a run its cap cut short
+                (:data:`UNFINISHED`) like a converged one: a feasible point short of the
+                optimum, which the dense audit accepts or refuses like any plan.
 
         Raises:
             InfeasibleTrajectoryError: No run converged, or none passed the audit after the
@@ -407,22 +472,29 @@ class Planner(OnProblem):
             raise TaskError(f"unknown tightening {tightening!r}; use 'constraint' or 'local'")
         how: dict[str, Any] = {"method": solver, "motors": motors, "derivatives": derivatives,
                                "solver_options": solver_options,
-                               "duration_bounds": duration_bounds}
+                               "duration_bounds": duration_bounds, "deadline": deadline}
         means = not lazy_means
-        problem, build_time = self._problem_timed(spline, intervals, (), means, how)
+        duals = [multipliers[i] if i < len(multipliers) else None for i in range(len(guesses))]
+        problem, build_time = self._problem_timed(spline, intervals, (), means, how,
+                                                  warm=any(d is not None for d in duals))
+        if row_scale is not None and len(row_scale) != problem.blocks[-1].last:
+            raise TaskError(f"row_scale has {len(row_scale)} rows; the NLP has "
+                            f"{problem.blocks[-1].last}")
         results = []
         for i, (duration, free) in enumerate(guesses):
             report("start", f"{spline.segments} segments: start {i + 1} of {len(guesses)} "
                    f"(T_f ≈ {duration:.3g} s)", i / len(guesses))
-            results.append(problem.solve(task, duration, free, start_index=i, **how))
+            results.append(problem.solve(task, duration, free, start_index=i,
+                                         row_scale=row_scale, multipliers=duals[i], **how))
         statuses = [r.status for r in results]
         solve_time = sum(r.solve_time for r in results)
         refinements = 0
         backoff: dict[tuple[str, int], float] = {}
-        row_scale: np.ndarray | None = None
         best_audit: Audit | None = None
+        solved_on = problem  # the NLP the runs in ``results`` solved
         while True:
-            converged = [r for r in results if r.status in CONVERGED]
+            converged = [r for r in results
+                         if r.status in CONVERGED or (unfinished and r.status in UNFINISHED)]
             if not converged:
                 what = (f"{len(results)} starting guesses" if not refinements
                         else f"the {len(results)} re-solves after grid refinement {refinements}")
@@ -446,6 +518,7 @@ class Planner(OnProblem):
                 results = [problem.solve(task, r.duration, r.free_points,
                                          start_index=r.start_index, **how)
                            for *_, r in audited[:2]]
+                solved_on = problem
                 statuses.extend(r.status for r in results)
                 solve_time += sum(r.solve_time for r in results)
                 continue
@@ -454,13 +527,14 @@ class Planner(OnProblem):
                 audit, waypoints, _, result = feasible[0]
                 break
             audit = best_audit = audited[0][0]
-            if refinements >= max_refinements:
+            late = deadline is not None and time.perf_counter() >= deadline
+            if refinements >= max_refinements or late:
                 worst = audit.violations[0]
                 raise InfeasibleTrajectoryError(
                     f"the best plan exceeds the {worst.constraint} limit (eq. {worst.equation}) "
                     f"of joint '{worst.joint}' by {100 * (worst.ratio - 1):.2f} % at "
                     f"t = {worst.time:.3f} s on the dense audit grid, after {refinements} grid "
-                    "refinements",
+                    "refinements" + (" (the time budget ended the repairs)" if late else ""),
                     best_audit=audit, statuses=statuses,
                 )
             refinements += 1
@@ -485,9 +559,12 @@ class Planner(OnProblem):
                     build_time += seconds
             results = [
                 problem.solve(task, r.duration, r.free_points, start_index=r.start_index,
-                              backoff=backoff, row_scale=row_scale, **how)
+                              backoff=backoff, row_scale=row_scale,
+                              multipliers=_duals(r) if warm and problem is solved_on else None,
+                              **how)
                 for *_, r in audited[:2]
             ]
+            solved_on = problem
             statuses.extend(r.status for r in results)
             solve_time += sum(r.solve_time for r in results)
         stats = SolverStats(
@@ -495,7 +572,7 @@ class Planner(OnProblem):
             solve_time=solve_time, build_time=build_time, starts=len(guesses),
             grid_points=problem.n_points, refinements=refinements,
         )
-        return Solution(
+        solution = Solution(
             robot=self.robot, spline_kind=spline.kind,
             knot_fractions=problem.spline.knot_fractions.copy(),
             waypoints=waypoints, duration=result.duration, cost=audit.cost, mu=task.mu,
@@ -504,6 +581,7 @@ class Planner(OnProblem):
             constraints=self.constraints, binding=_binding(problem, result, task, motors),
             family=spline if spline.kind not in SPLINE_KINDS else None,
         )
+        return FamilyRun(solution, problem, result, row_scale, means)
 
     def _local_scale(
         self, problem: SplineTranscription, kinematics: dict[str, np.ndarray], duration: float,
@@ -519,13 +597,15 @@ class Planner(OnProblem):
 
     def _problem_timed(
         self, spline: Spline, intervals: int, extra: tuple[float, ...], means: bool,
-        how: Mapping[str, Any],
+        how: Mapping[str, Any], warm: bool = False,
     ) -> tuple[SplineTranscription, float]:
-        """The problem with its solver, and the seconds spent building them now (0 if cached)."""
+        """The problem with its (warm-start) solver, and the seconds spent building them now
+        (0 if cached).
+        """
         started = time.perf_counter()
         problem = self.family_problem(spline, intervals, extra, means=means)
         problem.solver(how["method"], derivatives=how["derivatives"],
-                       options=how["solver_options"])
+                       options=how["solver_options"], warm=warm)
         return problem, time.perf_counter() - started
 
     def _audit(
@@ -601,6 +681,13 @@ def _points_near_violations(
             tau = check.time / duration
             extra.update(float(np.clip(tau + d, 0.0, 1.0)) for d in REFINEMENT_OFFSETS)
     return tuple(sorted(extra))
+
+
+def _duals(result: RawResult) -> tuple[np.ndarray, np.ndarray] | None:
+    """A run's (lam_x, lam_g), to warm-start the next run of the same NLP (None if absent)."""
+    if result.lam_x is None or result.lam_g is None:
+        return None
+    return result.lam_x, result.lam_g
 
 
 def _binding(problem: SplineTranscription, result: RawResult, task: Task,

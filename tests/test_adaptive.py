@@ -20,6 +20,9 @@ from emtraj.bspline import BSplineFamily
 from emtraj.cli import main
 from emtraj.export import load_solution, write_json
 from emtraj.robot import load_robot
+from emtraj.solve import DEFAULT_STARTS, planner_for
+from emtraj.splines import make_spline
+from emtraj.transcription.carry import carried_multipliers
 
 ROBOTS = pathlib.Path(__file__).resolve().parent.parent / "robots"
 SCARA = str(ROBOTS / "scara_irccyn")
@@ -71,6 +74,25 @@ def test_inserting_breakpoints_keeps_the_trajectory_exactly():
     for k in range(4):
         assert np.allclose(fine.basis(tau, k) @ projected, coarse.basis(tau, k) @ waypoints,
                            rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("segments", [2, 3, 5])
+def test_the_papers_quintic_is_a_c2_bspline_on_its_knots(segments):
+    """Level 0 is the paper's C4 quintic; the next level starts from it projected into the C2
+    quintic B-spline on the same breakpoints, which holds it exactly: SciPy's BSpline of the
+    projected control points against emtraj's quintic, derivatives up to jerk.
+    """
+    rng = np.random.default_rng(segments)
+    quintic = make_spline("quintic", segments)
+    waypoints = rng.normal(size=(quintic.n_waypoints, 2))
+    family = BSplineFamily(5, quintic.knot_fractions, 2)
+    projected = family.project(quintic, waypoints)
+    curve = BSpline(family.knot_vector, family.bspline_control_points(projected), 5)
+    tau = rng.uniform(0.0, 1.0, 500)
+    for k in range(4):
+        expected = quintic.basis(tau, k) @ waypoints
+        assert np.allclose(curve.derivative(k)(tau) if k else curve(tau), expected,
+                           rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max())), k
 
 
 @pytest.mark.parametrize("args, message", [
@@ -154,6 +176,85 @@ def test_a_bad_tolerance_is_refused_before_anything_is_built(scara):
             emtraj.plan(scara, *SCARA_TASK3, mu=1.0, spline="adaptive", tolerance=bad)
 
 
+def test_the_first_level_is_the_papers_quintic(adaptive_plan):
+    first = adaptive_plan.metadata["levels"][0]
+    options = AdaptiveOptions()
+    assert options.initial_family == "quintic" and first["segments"] == options.initial_segments
+
+
+def test_a_quintic_first_level_needs_degree_five_or_more(scara):
+    with pytest.raises(emtraj.TaskError, match="initial_family 'quintic' needs degree >= 5"):
+        AdaptiveOptions(degree=3).check()
+    with pytest.raises(emtraj.TaskError, match="initial_family 'cubic': use 'quintic' or"):
+        AdaptiveOptions(initial_family="cubic").check()
+    AdaptiveOptions(degree=3, initial_family="bspline", initial_segments=8).check()
+
+
+# -- warm starts between runs and levels ---------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def level_pair(scara):
+    """Task 3 at μ = 0.6 solved cold on 6 uniform B-spline spans, and the NLP of the same
+    trajectory space refined to 9 spans (three spans split)."""
+    planner = planner_for(scara)
+    motors = planner.ocp.motors(None)
+    task = planner.check_task(*SCARA_TASK3, 0.6, motors)
+    coarse_family = BSplineFamily.uniform(6)
+    coarse = planner.family_problem(coarse_family, 4, means=False)
+    duration, free = planner.starting_guess(coarse_family, task, motors, DEFAULT_STARTS[0], 0)
+    run = coarse.solve(task, duration, free)
+    assert run.status == "Solve_Succeeded"
+    fine_family = coarse_family.with_breakpoints(
+        np.union1d(coarse_family.knot_fractions, [1 / 12, 5 / 12, 11 / 12]))
+    fine = planner.family_problem(fine_family, 4, means=False)
+    return planner, task, coarse, run, fine
+
+
+def test_multipliers_carried_to_the_same_grid_are_unchanged(level_pair):
+    _, _, coarse, run, _ = level_pair
+    lam_x, lam_g = carried_multipliers(coarse, coarse, run.lam_x, run.lam_g)
+    assert np.allclose(lam_g, run.lam_g, rtol=0, atol=1e-12 * np.abs(run.lam_g).max())
+    assert lam_x[0] == run.lam_x[0] and not np.any(lam_x[1:])
+
+
+def test_multipliers_carried_to_a_finer_grid_keep_each_constraints_total(level_pair):
+    """A path constraint's multipliers are a mass per unit of normalised time: spread over the
+    finer grid, each constraint and joint keeps its sum (and its sign where it has one)."""
+    _, _, coarse, run, fine = level_pair
+    _, lam_g = carried_multipliers(fine, coarse, run.lam_x, run.lam_g)
+    assert len(fine.blocks) == len(coarse.blocks)
+    checked = 0
+    for block, other in zip(fine.blocks, coarse.blocks, strict=True):
+        assert (block.kind, block.constraint, block.joint) == (
+            other.kind, other.constraint, other.joint)
+        old, new = run.lam_g[other.first:other.last], lam_g[block.first:block.last]
+        assert math.isclose(new.sum(), old.sum(), rel_tol=1e-9, abs_tol=1e-12)
+        if np.all(old >= 0):
+            assert np.all(new >= -1e-15)
+        checked += bool(np.any(old))
+    assert checked >= 2  # some limits bind at that optimum
+
+
+def test_a_warm_start_from_the_optimum_stays_there(level_pair):
+    """The finer NLP holds the coarse optimum exactly; started there with the carried
+    multipliers, IPOPT improves on it a little within few iterations, and a re-solve of the
+    same NLP from its own primal-dual optimum returns it at once."""
+    planner, task, coarse, run, fine = level_pair
+    fine_family = fine.spline
+    waypoints = np.vstack([task.start, run.free_points, task.goal])
+    projected = fine_family.project(coarse.spline, waypoints)[1:-1]
+    cold = fine.solve(task, run.duration, projected)
+    warm = fine.solve(task, run.duration, projected,
+                      multipliers=carried_multipliers(fine, coarse, run.lam_x, run.lam_g))
+    assert warm.status == cold.status == "Solve_Succeeded"
+    assert warm.cost <= run.cost * (1 + 1e-9) and cold.cost <= run.cost * (1 + 1e-9)
+    assert warm.iterations < cold.iterations, (warm.iterations, cold.iterations)
+    again = coarse.solve(task, run.duration, run.free_points,
+                         multipliers=(run.lam_x, run.lam_g))
+    assert again.iterations <= 5 and math.isclose(again.cost, run.cost, rel_tol=1e-8)
+
+
 # -- the second stage at μ = 1 ------------------------------------------------------------------
 
 
@@ -194,7 +295,7 @@ def run(capsys, *argv):
     (["--tolerance", "0"], "--tolerance 0: expected a relative improvement in (0, 1)"),
     (["--tolerance", "-0.01"], "--tolerance -0.01"),
     (["--tolerance", "nan"], "--tolerance: 'nan' is not a number"),
-    (["--max-segments", "4"], "--max-segments: got 4, expected an integer in [8,"),
+    (["--max-segments", "2"], "--max-segments: got 2, expected an integer in [3,"),
     (["--time-budget", "0"], "--time-budget 0: expected a positive number of seconds"),
     (["--segments", "12"], "--segments: not with --spline adaptive"),
 ])
@@ -211,7 +312,8 @@ def test_a_time_budget_returns_the_best_plan_with_a_warning(capsys, tmp_path):
                          "--time-budget", "0.001", "--json", str(out_json))
     assert code == 0, err
     assert "warning: the refinement stopped (--time-budget reached)" in err, err
-    assert "adaptive B-spline (degree 5, C2), 8 segments after 1 levels" in out, out
+    assert ("quintic spline, 3 segments (the adaptive refinement's level 0: no finer level "
+            "improved it)") in out, out
     assert load_solution(out_json).feasible
 
 

@@ -14,6 +14,7 @@ integrated with its Simpson weights.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -38,10 +39,18 @@ from ..ocp import (
     objective,
     tightened,
 )
-from ..ocp.options import check_solver, derivative_mode, options_key, spline_nlpsol_options
+from ..ocp.options import (
+    WARM_START_OPTIONS,
+    check_solver,
+    derivative_mode,
+    merged,
+    options_key,
+    spline_nlpsol_options,
+)
 from ..robot import Robot
 from ..signals import assemble_signals
 from ..splines import SPLINE_KINDS, Spline
+from .deadline import Deadline
 from .structured import structured_derivatives
 
 #: The relative step of :meth:`SplineTranscription.movable_rows` [-].
@@ -68,7 +77,9 @@ class RawResult:
     """The decision vector [T_f, free points (joint-major)] at the solution."""
     lam_g: np.ndarray | None = None
     """The solver's multipliers of the constraint rows g at the solution (for
-    :func:`emtraj.binding.binding_spans`)."""
+    :func:`emtraj.binding.binding_spans`, and a warm start)."""
+    lam_x: np.ndarray | None = None
+    """The solver's multipliers of the bounds on x at the solution (for a warm start)."""
     g: np.ndarray | None = None
     """The constraint rows' values at the solution."""
     bounds: tuple[np.ndarray, np.ndarray] | None = None
@@ -104,7 +115,8 @@ class SplineTranscription(OnProblem):
         self.bases = [self.spline.basis(self.tau, k) for k in range(4)]
         self.layout = ocp.layout(ends_as_parameters=True)
         self._build()
-        self._solvers: dict[tuple[str, str, str], ca.Function] = {}
+        self._solvers: dict[tuple[str, str, str, bool], ca.Function] = {}
+        self._deadline = Deadline(1 + self.n_free, self._nlp["g"].shape[0])
         self._g_function: ca.Function | None = None
         self.build_time = time.perf_counter() - started
         """Seconds spent building the NLP and its solvers' derivatives."""
@@ -218,7 +230,7 @@ class SplineTranscription(OnProblem):
 
     def solver(
         self, method: str = "ipopt", *, derivatives: str = "auto",
-        options: Mapping[str, Any] | None = None,
+        options: Mapping[str, Any] | None = None, warm: bool = False,
     ) -> ca.Function:
         """The CasADi solver for this NLP (built on first use, then kept).
 
@@ -228,16 +240,23 @@ class SplineTranscription(OnProblem):
                 (:func:`~emtraj.ocp.options.derivative_mode`).
             options: CasADi ``nlpsol`` options merged over emtraj's defaults
                 (:mod:`emtraj.ocp.options`).
+            warm: IPOPT started from a primal and dual point
+                (:data:`~emtraj.ocp.options.WARM_START_OPTIONS`; the caller's options win).
         """
         mode = derivative_mode(derivatives, check_solver(method), self.robot.dof)
-        key = (method, mode, options_key(options))
+        warm = warm and method == "ipopt"
+        key = (method, mode, options_key(options), warm)
         if key not in self._solvers:
             started = time.perf_counter()
+            if warm:
+                options = merged({"ipopt": WARM_START_OPTIONS}, options)
             plugin, nlp_options = spline_nlpsol_options(
                 method, self.robot.dof, mode, options,
                 banded=self.spline.kind not in SPLINE_KINDS)
             if mode == "structured":
                 nlp_options.update(self.derivative_functions())
+            if method == "ipopt":
+                nlp_options["iteration_callback"] = self._deadline
             self._solvers[key] = ca.nlpsol(f"emtraj_{method}", plugin, self._nlp, nlp_options)
             self.build_time += time.perf_counter() - started
         return self._solvers[key]
@@ -283,21 +302,33 @@ class SplineTranscription(OnProblem):
         solver_options: Mapping[str, Any] | None = None,
         row_scale: np.ndarray | None = None,
         duration_bounds: tuple[float, float] | None = None,
+        multipliers: tuple[np.ndarray, np.ndarray] | None = None,
+        deadline: float | None = None,
     ) -> RawResult:
         """Run the solver once from one starting guess.
 
         ``backoff`` maps (constraint name, joint index) to a factor <= 1 that tightens that
         constraint's bounds on the grid, after an audit found it exceeded between grid points;
-        ``row_scale`` and ``duration_bounds`` as in :meth:`bounds`.
+        ``row_scale`` and ``duration_bounds`` as in :meth:`bounds`; ``multipliers``
+        (``lam_x``, ``lam_g``) start IPOPT from that dual point too (``solver(warm=True)``);
+        IPOPT stops at ``deadline`` (:func:`time.perf_counter`, s; status
+        ``User_Requested_Stop``, :mod:`~emtraj.transcription.deadline`).
         """
-        solver = self.solver(method, derivatives=derivatives, options=solver_options)
+        warm = multipliers is not None and method == "ipopt"
+        solver = self.solver(method, derivatives=derivatives, options=solver_options, warm=warm)
         free = np.asarray(initial_free_points, float).ravel(order="F")
         x0 = np.concatenate([[initial_duration], free])
         bounds = self.bounds(backoff, row_scale, duration_bounds)
+        duals: dict[str, np.ndarray] = {}
+        if warm:
+            assert multipliers is not None
+            duals = {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
         started = time.perf_counter()
+        self._deadline.at = math.inf if deadline is None else deadline
         try:
-            out = solver(x0=x0, p=self.parameters(task, motors), **bounds)
+            out = solver(x0=x0, p=self.parameters(task, motors), **bounds, **duals)
         finally:
+            self._deadline.at = math.inf
             interrupt.check()  # CasADi ends the solve on SIGINT/SIGTERM but swallows it
         elapsed = time.perf_counter() - started
         try:
@@ -315,6 +346,7 @@ class SplineTranscription(OnProblem):
             solve_time=elapsed,
             start_index=start_index,
             x=x, lam_g=np.asarray(out["lam_g"]).ravel(),
+            lam_x=np.asarray(out["lam_x"]).ravel(),
             g=np.asarray(out["g"]).ravel(),
             bounds=(bounds["lbg"], bounds["ubg"]),
         )
