@@ -50,7 +50,7 @@ from .robot import Robot, load_robot
 from .signals import Signals, TrajectorySamples, evaluate_signals
 from .simulation import DesiredTrajectory, SimulationResult, read_trajectory_csv, simulate
 from .sizing import JointSizing, SizingReport, SizingWarning, sizing_report
-from .solve import Planner, StartingGuess, plan
+from .solve import FamilyRun, Planner, StartingGuess, plan
 from .splines import CubicSpline, QuinticSpline, Spline, make_spline
 from .trajectory import Solution, SolverStats
 from .transcription import MeshTranscription, SplineTranscription, TrajectoryProblem
@@ -73,6 +73,7 @@ __all__ = [
     "DesiredTrajectory",
     "DraftError",
     "EmtrajError",
+    "FamilyRun",
     "Gearhead",
     "FrictionFlip",
     "FrictionModel",

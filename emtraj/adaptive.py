@@ -5,7 +5,8 @@ minimum-time optimum of an electro-mechanical arm: it is bang-bang in current, w
 few ms under the current-rate bound (eq. 14e) and arcs on the voltage bound (eq. 14c). This
 strategy plans with a :class:`~emtraj.bspline.BSplineFamily` (by default a quintic that is only
 C2 at its breakpoints, so that jerk, current rate and voltage may jump) and refines it by
-levels, each solved and audited by :meth:`emtraj.solve.Planner.solve_family` like a fixed family:
+levels, each solved and audited by :meth:`emtraj.solve.Planner.solve_family` like a fixed
+family:
 
 1. level 0: the paper's quintic on :attr:`AdaptiveOptions.initial_segments` uniform segments
    (or uniform B-spline spans, :attr:`AdaptiveOptions.initial_family`), solved from the
@@ -89,6 +90,12 @@ REFINED_MAX_REFINEMENTS = 6
 #: (SCARA task 2, μ = 1: 20 spans after three repairs 0.6 % slower than 11 spans; the next
 #: level, refined from those 20 spans and started from the 11, goes on improving).
 WORSE_LEVELS = 1
+
+#: A limit over the whole move (the RMS current, eq. 14f) above this ratio in a level's plan
+#: joins the next level's NLP from the start [-]: a finer level moves nearer every bound (UR5
+#: lift: the shoulder's RMS current at 0.93 of its bound with the quintic of level 0, 1.19 in
+#: the unfinished 6-span iterate that left it out).
+MEANS_NEXT_RATIO = 0.9
 
 #: Grid intervals per span by default (at μ < 1).
 POINTS_PER_SEGMENT = 4
@@ -239,8 +246,8 @@ def plan_adaptive(
 ) -> Solution:
     """The best audited plan of a checked task over refinement levels (module docstring).
 
-    The returned :class:`~emtraj.Solution` has ``spline_kind = "bspline"`` and its family;
-    ``metadata`` holds ``"levels"`` (one dict per :class:`RefinementLevel`),
+    The returned :class:`~emtraj.Solution` has ``spline_kind = "bspline"`` and its family (or
+    is level 0's quintic when no finer level improved on it); ``metadata`` holds ``"levels"`` (one dict per :class:`RefinementLevel`),
     ``"tolerance"``, ``"tolerance_reached"`` (False when a budget stopped the refinement
     first) and ``"stopped_by"`` (``"tolerance"``, ``"max_segments"``, ``"time_budget"``,
     ``"levels"``, ``"no_split"``, ``"no_gain"``: :data:`WORSE_LEVELS` + 1 levels in a row
@@ -276,7 +283,7 @@ def plan_adaptive(
             level_common = common | {"max_refinements": min(max_refinements,
                                                             REFINED_MAX_REFINEMENTS)}
         try:
-            run = planner.solve_family_run(
+            run = planner.solve_family(
                 task, family, _intervals(family, options, task.mu), guesses,
                 solver_options=level_options, warm=True,
                 deadline=_deadline(options, started) if level else None, unfinished=level > 0,
@@ -361,13 +368,16 @@ def plan_adaptive(
 def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals: int
              ) -> dict[str, Any]:
     """What the next level's solve takes from the best run so far: its limits over the move
-    (once they joined the NLP they stay) and its multipliers, carried to the new grid
+    (once they joined the NLP they stay; they join it for the next level already when one is
+    above :data:`MEANS_NEXT_RATIO` of its bound) and its multipliers, carried to the new grid
     (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
     carried: on the finer grid the old peaks between points are mostly grid points, and the
     old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
     """
-    problem = planner.family_problem(family, intervals, means=run.means)
-    out: dict[str, Any] = {"lazy_means": not run.means}
+    means = run.means or any(c.over_the_move and c.ratio > MEANS_NEXT_RATIO
+                             for c in run.solution.audit.checks)
+    problem = planner.family_problem(family, intervals, means=means)
+    out: dict[str, Any] = {"lazy_means": not means}
     if run.result.lam_x is not None and run.result.lam_g is not None:
         out["multipliers"] = [carried_multipliers(problem, run.problem, run.result.lam_x,
                                                   run.result.lam_g)]
@@ -482,7 +492,7 @@ def _second_stage(
     if first_run.result.lam_x is not None and first_run.result.lam_g is not None:
         warm["multipliers"] = [(first_run.result.lam_x, first_run.result.lam_g)]
     try:
-        second = planner.solve_family_run(
+        second = planner.solve_family(
             energy_task, family, _intervals(family, options, task.mu),
             [(first.duration, first.waypoints[1:-1])], duration_bounds=bounds,
             solver_options=solver_options, warm=True, deadline=deadline, unfinished=True,

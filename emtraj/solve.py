@@ -68,7 +68,7 @@ UNFINISHED = {"Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "User_
 
 @dataclass(frozen=True)
 class FamilyRun:
-    """What :meth:`Planner.solve_family_run` found: the plan, and the NLP, solver run and row
+    """What :meth:`Planner.solve_family` found: the plan, and the NLP, solver run and row
     tightening it came from (for a warm start of the next, finer family).
     """
 
@@ -371,35 +371,9 @@ class Planner(OnProblem):
             task, spline, intervals, guesses, solver=solver, motors=motors,
             max_refinements=max_refinements, derivatives=derivatives,
             solver_options=solver_options,
-        )
-
-    def solve_family(
-        self,
-        task: Task,
-        spline: Spline,
-        intervals: int,
-        guesses: Sequence[tuple[float, np.ndarray]],
-        *,
-        solver: str = "ipopt",
-        motors: MotorParameters | None = None,
-        max_refinements: int = 6,
-        derivatives: str = "auto",
-        solver_options: Mapping[str, Any] | None = None,
-        tightening: str = "constraint",
-        lazy_means: bool = False,
-        duration_bounds: tuple[float, float] | None = None,
-    ) -> Solution:
-        """The best audited plan of one spline family, from the starting guesses
-        (:meth:`solve_family_run` without the warm starts; its arguments).
-        """
-        return self.solve_family_run(
-            task, spline, intervals, guesses, solver=solver, motors=motors,
-            max_refinements=max_refinements, derivatives=derivatives,
-            solver_options=solver_options, tightening=tightening, lazy_means=lazy_means,
-            duration_bounds=duration_bounds,
         ).solution
 
-    def solve_family_run(
+    def solve_family(
         self,
         task: Task,
         spline: Spline,

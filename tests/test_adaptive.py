@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import pathlib
+import time
 import warnings
 
 import numpy as np
@@ -253,6 +254,33 @@ def test_a_warm_start_from_the_optimum_stays_there(level_pair):
     again = coarse.solve(task, run.duration, run.free_points,
                          multipliers=(run.lam_x, run.lam_g))
     assert again.iterations <= 5 and math.isclose(again.cost, run.cost, rel_tol=1e-8)
+
+
+def test_a_deadline_stops_ipopt_and_the_next_run_is_free_again(level_pair):
+    _, task, coarse, run, _ = level_pair
+    stopped = coarse.solve(task, run.duration * 1.2, run.free_points,
+                           deadline=time.perf_counter() - 1.0)
+    assert stopped.status == "User_Requested_Stop" and stopped.iterations <= 1
+    again = coarse.solve(task, run.duration * 1.2, run.free_points)
+    assert again.status == "Solve_Succeeded" and math.isclose(again.cost, run.cost,
+                                                               rel_tol=1e-6)
+
+
+def test_an_unfinished_run_is_audited_only_when_allowed(level_pair):
+    """A run cut short by its iteration cap from a slow, feasible start: refused as not
+    converged by default; with ``unfinished=True`` its last iterate passes the same dense audit
+    as any plan and comes back with the solver's status."""
+    planner, task, coarse, run, _ = level_pair
+    guess = [(run.duration * 1.3, run.free_points)]
+    capped = {"ipopt": {"max_iter": 2}}
+    kwargs = {"solver_options": capped, "tightening": "local", "lazy_means": True}
+    with pytest.raises(emtraj.InfeasibleTrajectoryError, match="did not converge"):
+        planner.solve_family(task, coarse.spline, 4, guess, **kwargs)
+    plan = planner.solve_family(task, coarse.spline, 4, guess, unfinished=True,
+                                    **kwargs).solution
+    assert plan.stats.status == "Maximum_Iterations_Exceeded"
+    assert plan.feasible and plan.audit == emtraj.audit_trajectory(plan.robot, plan)
+    assert plan.cost > run.cost
 
 
 # -- the second stage at μ = 1 ------------------------------------------------------------------
