@@ -141,8 +141,10 @@ DEFAULT_TIME_BUDGET = 60.0
 
 #: Level 0 on the paper's quintic (:attr:`AdaptiveOptions.initial_family`): on the SCARA it
 #: solves in under 1 s where 8 B-spline spans take 3–11 s (two starts, 100–400 IPOPT
-#: iterations each), on the UR5 base swing in 2.4 s where 8 spans took 60–80 s, and the finer
-#: B-spline levels started from it end as close to the optimum (median SCARA wall 13.5 s vs 19 s).
+#: iterations each), on the UR5 base swing in 2.6 s where 8 spans took 60–80 s, and the finer
+#: B-spline levels started from it end as close to the optimum (nine SCARA cases side by side,
+#: before the last changes of this module: median wall 13.5 s against 19 s, the same ratios to
+#: the optimum within 0.5 %).
 INITIAL_QUINTIC = "quintic"
 
 #: The families level 0 may take.
@@ -247,12 +249,12 @@ def plan_adaptive(
     """The best audited plan of a checked task over refinement levels (module docstring).
 
     The returned :class:`~emtraj.Solution` has ``spline_kind = "bspline"`` and its family (or
-    is level 0's quintic when no finer level improved on it); ``metadata`` holds ``"levels"`` (one dict per :class:`RefinementLevel`),
-    ``"tolerance"``, ``"tolerance_reached"`` (False when a budget stopped the refinement
-    first) and ``"stopped_by"`` (``"tolerance"``, ``"max_segments"``, ``"time_budget"``,
-    ``"levels"``, ``"no_split"``, ``"no_gain"``: :data:`WORSE_LEVELS` + 1 levels in a row
-    were worse than the best, or ``"infeasible_level"``: a refined level passed no audit),
-    and at μ = 1 ``"second_stage"``.
+    is level 0's quintic when no finer level improved on it); ``metadata`` holds ``"levels"``
+    (one dict per :class:`RefinementLevel`), ``"tolerance"``, ``"tolerance_reached"`` (False
+    when a budget stopped the refinement first) and ``"stopped_by"`` (``"tolerance"``,
+    ``"max_segments"``, ``"time_budget"``, ``"levels"``, ``"no_split"``, ``"no_gain"``:
+    :data:`WORSE_LEVELS` + 1 levels in a row were worse than the best, or
+    ``"infeasible_level"``: a refined level passed no audit), and at μ = 1 ``"second_stage"``.
 
     Raises:
         TaskError: An option out of range.
@@ -479,8 +481,9 @@ def _second_stage(
     solver_options: Mapping[str, Any] | None, options: AdaptiveOptions,
     deadline: float | None,
 ) -> tuple[Solution, dict[str, Any]]:
-    """Minimise the energy of eq. (12) with T_f in [T*, T* (1 + tolerance)] on the family of
-    the minimum-time plan ``first``, started from it; ``first`` if that fails the audit.
+    """Minimise the energy of eq. (12) with T_f in [T*, T* (1 + tolerance)] on the NLP of the
+    minimum-time run ``first_run``, started from its primal-dual point and row tightening; its
+    plan if that fails the audit or stops after ``deadline`` (:func:`time.perf_counter`, s).
     """
     first = first_run.solution
     bounds = (first.duration, first.duration * (1.0 + SECOND_STAGE_TOLERANCE))
