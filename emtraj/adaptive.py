@@ -91,12 +91,6 @@ REFINED_MAX_REFINEMENTS = 6
 #: level, refined from those 20 spans and started from the 11, goes on improving).
 WORSE_LEVELS = 1
 
-#: A limit over the whole move (the RMS current, eq. 14f) above this ratio in a level's plan
-#: joins the next level's NLP from the start [-]: a finer level moves nearer every bound (UR5
-#: lift: the shoulder's RMS current at 0.93 of its bound with the quintic of level 0, 1.19 in
-#: the unfinished 6-span iterate that left it out).
-MEANS_NEXT_RATIO = 0.9
-
 #: Grid intervals per span by default (at μ < 1).
 POINTS_PER_SEGMENT = 4
 
@@ -370,16 +364,13 @@ def plan_adaptive(
 def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals: int
              ) -> dict[str, Any]:
     """What the next level's solve takes from the best run so far: its limits over the move
-    (once they joined the NLP they stay; they join it for the next level already when one is
-    above :data:`MEANS_NEXT_RATIO` of its bound) and its multipliers, carried to the new grid
+    (once they joined the NLP they stay) and its multipliers, carried to the new grid
     (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
     carried: on the finer grid the old peaks between points are mostly grid points, and the
     old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
     """
-    means = run.means or any(c.over_the_move and c.ratio > MEANS_NEXT_RATIO
-                             for c in run.solution.audit.checks)
-    problem = planner.family_problem(family, intervals, means=means)
-    out: dict[str, Any] = {"lazy_means": not means}
+    problem = planner.family_problem(family, intervals, means=run.means)
+    out: dict[str, Any] = {"lazy_means": not run.means}
     if run.result.lam_x is not None and run.result.lam_g is not None:
         out["multipliers"] = [carried_multipliers(problem, run.problem, run.result.lam_x,
                                                   run.result.lam_g)]
