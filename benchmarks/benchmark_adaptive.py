@@ -1,4 +1,5 @@
-"""The default (adaptive) planner on the paper's three SCARA tasks and on UR5 and Panda moves.
+"""The default (adaptive) planner on the paper's three SCARA tasks and on UR5 and Panda moves,
+beside the paper's quintic with its search over segment counts.
 
 Issue 10's targets: T_f <= 1.01 x optimum at μ = 1 and J <= 1.01 x optimum at μ = 0.6 and 0.2
 on the three Table 2 tasks, every plan audited feasible under the exact friction model; median
@@ -59,7 +60,7 @@ ARM_MOVES = {
 
 
 #: The planners compared: emtraj.plan(spline="adaptive"), and the paper's quintic with the
-#: search over segment counts (spline="quintic", no segments: today's default).
+#: search over segment counts (spline="quintic", no segments: the former default).
 METHODS = ("adaptive", "search")
 
 
@@ -120,7 +121,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="runs per case (median wall)")
     parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS),
                         help="the adaptive family and/or the quintic's search over 2..6 "
-                             "segments (today's default), each case side by side")
+                             "segments (the former default), each case side by side")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: one case, JSON out
     args = parser.parse_args()
     if args.case:

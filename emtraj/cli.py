@@ -54,7 +54,7 @@ from .simulation.command import register as register_simulate
 from .simulation.command import run as run_simulate
 from .sizing import sizing_report
 from .solution_checks import MAX_TRANSFER_TIME
-from .solve import Planner
+from .solve import Planner, default_spline
 
 EXAMPLES = {
     "check": "example:\n  emtraj check robots/scara_irccyn\n  emtraj check example-robot-data:ur5",
@@ -152,13 +152,14 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--goal", help="goal configuration, e.g. 120deg,45deg")
     plan.add_argument("--mu", default="1",
                       help="weight of the transfer time in eq. (12), in [0, 1] (default 1)")
-    plan.add_argument("--spline", default="quintic",
-                      help="the paper's quintic (default) or cubic (Lin, Chang & Luh) on uniform "
-                           "knots, or an adaptive B-spline refined where the limits switch "
-                           "(nearer the optimum, slower)")
+    plan.add_argument("--spline",
+                      help="adaptive (default without --segments: a B-spline refined where the "
+                           "limits switch, near the optimum), or the paper's quintic (default "
+                           "with --segments) or cubic (Lin, Chang & Luh) on uniform knots")
     plan.add_argument("--segments",
-                      help="number of segments of the paper's --spline family (default: the "
-                           "best of a search); not with --spline adaptive")
+                      help="number of segments of the paper's --spline family (--spline "
+                           "quintic or cubic without it: the best of a search over 2..6 or "
+                           "3..7); not with --spline adaptive")
     plan.add_argument("--tolerance",
                       help="--spline adaptive: stop refining when J improves by less than this "
                            f"fraction (default {DEFAULT_TOLERANCE:g})")
@@ -382,11 +383,13 @@ def _adaptive_options(args: argparse.Namespace) -> dict[str, Any]:
     """
     flags = {"--tolerance": args.tolerance, "--max-segments": args.max_segments,
              "--time-budget": args.time_budget}
-    if args.spline != "adaptive":
+    spline = default_spline(args.spline, args.segments)
+    if spline != "adaptive":
         given = [flag for flag, value in flags.items() if value is not None]
         if given:
-            raise TaskError(f"{', '.join(given)}: only with --spline adaptive (the paper's "
-                            f"{args.spline} family has a fixed number of segments)")
+            raise TaskError(f"{', '.join(given)}: only with --spline adaptive, the default "
+                            f"without --segments (the paper's {spline} family has a fixed "
+                            "number of segments)")
         return {}
     if args.segments is not None:
         raise TaskError("--segments: not with --spline adaptive, which chooses its own; give "
@@ -560,7 +563,8 @@ def _plan(args) -> int:
     started = time.perf_counter()
     try:
         solution = planner.plan(
-            start, goal, mu=mu, spline=args.spline, segments=segments,
+            start, goal, mu=mu, spline=default_spline(args.spline, segments),
+            segments=segments,
             solver=args.solver, progress=progress, **adaptive,
         )
     finally:

@@ -194,7 +194,7 @@ class Planner(OnProblem):
         goal: Any,
         *,
         mu: float = 1.0,
-        spline: str = "quintic",
+        spline: str | None = None,
         segments: int | Sequence[int] | None = None,
         intervals_per_segment: int | None = None,
         solver: str = "ipopt",
@@ -210,17 +210,20 @@ class Planner(OnProblem):
     ) -> Solution:
         """The optimal trajectory from ``start`` to ``goal`` [rad or m] (eqs. 12–15).
 
-        ``spline="quintic"`` or ``"cubic"`` plans the paper's family on uniform knots (eq. 15;
+        By default (no ``spline``, no ``segments``) it plans the adaptive family
+        (``spline="adaptive"``, :mod:`emtraj.adaptive`): the paper's quintic on 3 segments,
+        then a C2 quintic B-spline refined where the limits switch until J improves by less
+        than ``tolerance``, within ``time_budget``. ``spline="quintic"`` or ``"cubic"`` (or
+        ``segments`` alone: the quintic) plans the paper's family on uniform knots (eq. 15;
         what ``emtraj reproduce`` plans), searching :data:`SEGMENT_SEARCH` without
-        ``segments``. ``spline="adaptive"`` plans a C2 quintic B-spline refined where the limits
-        switch until J improves by less than ``tolerance`` (:mod:`emtraj.adaptive`): nearer
-        the optimum, and slower.
+        ``segments``.
 
         Args:
             start: q(0) [rad or m], one value per joint.
             goal: q(T_f) [rad or m].
             mu: μ of eq. (12) in [0, 1]; 1 is minimum time.
-            spline: ``"quintic"``, ``"cubic"`` (eq. 15) or ``"adaptive"``.
+            spline: ``"adaptive"``, ``"quintic"`` or ``"cubic"`` (eq. 15); None:
+                ``"adaptive"``, or ``"quintic"`` when ``segments`` is given.
             segments: The number of spline segments l of the paper's family, or a list of them
                 to search (the plan with the lowest audited J is kept), or None for
                 :data:`SEGMENT_SEARCH`; not with ``"adaptive"`` (it has ``max_segments``).
@@ -253,6 +256,7 @@ class Planner(OnProblem):
                 every run's status.
         """
         with reporting(progress):
+            spline = default_spline(spline, segments)
             adaptive = _adaptive_options(spline, segments, tolerance, max_segments,
                                          time_budget)
             return self._plan(start, goal, mu, spline, segments, intervals_per_segment, solver,
@@ -687,6 +691,16 @@ def _waypoints(task: Task, free: np.ndarray, robot: Robot) -> np.ndarray:
     return np.ascontiguousarray(np.vstack([task.start, free, task.goal]))
 
 
+def default_spline(spline: str | None, segments: int | Sequence[int] | None) -> str:
+    """The family a plan takes: ``spline`` when given, else ``"adaptive"`` without
+    ``segments`` and the paper's ``"quintic"`` with them (issue 10: near-optimal by default,
+    the paper's families as explicit choices).
+    """
+    if spline is not None:
+        return spline
+    return ADAPTIVE if segments is None else "quintic"
+
+
 def _check_spline(kind: str) -> str:
     if kind not in SEGMENT_SEARCH and kind != ADAPTIVE:
         raise TaskError(f"unknown spline kind {kind!r}; use 'quintic', 'cubic' or 'adaptive'")
@@ -744,7 +758,7 @@ def planner_for(robot: Robot) -> Planner:
     return _PLANNERS[robot]
 
 
-def plan(robot: Robot, start: Any, goal: Any, *, mu: float = 1.0, spline: str = "quintic",
+def plan(robot: Robot, start: Any, goal: Any, *, mu: float = 1.0, spline: str | None = None,
          segments: int | Sequence[int] | None = None, **options: Any) -> Solution:
     """Plan an optimal point-to-point trajectory (eqs. 12–15); see :meth:`Planner.plan`."""
     return planner_for(robot).plan(start, goal, mu=mu, spline=spline, segments=segments, **options)

@@ -21,7 +21,7 @@ from emtraj.bspline import BSplineFamily
 from emtraj.cli import main
 from emtraj.export import load_solution, write_json
 from emtraj.robot import load_robot
-from emtraj.solve import DEFAULT_STARTS, planner_for
+from emtraj.solve import DEFAULT_STARTS, default_spline, planner_for
 from emtraj.splines import make_spline
 from emtraj.transcription.carry import carried_multipliers
 
@@ -114,8 +114,9 @@ def test_a_bad_family_is_refused(args, message):
 
 @pytest.fixture(scope="module")
 def adaptive_plan(scara):
-    """Task 3 at μ = 0.6 with the default planner, refined twice at most (a segment budget)."""
-    return emtraj.plan(scara, *SCARA_TASK3, mu=0.6, spline="adaptive", max_segments=22)
+    """Task 3 at μ = 0.6 with the default planner (no spline, no segments: the adaptive
+    family), refined to at most 22 segments (a segment budget)."""
+    return emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=22)
 
 
 def test_the_default_plan_is_an_audited_adaptive_bspline(adaptive_plan):
@@ -347,16 +348,23 @@ def test_a_time_budget_returns_the_best_plan_with_a_warning(capsys, tmp_path):
 
 @pytest.mark.parametrize("argv", [["--tolerance", "0.01"], ["--max-segments", "12"],
                                   ["--time-budget", "5"]])
-def test_refinement_options_need_the_adaptive_family(capsys, argv):
-    code, out, err = run(capsys, "plan", SCARA, "--task", "3", *argv)
+@pytest.mark.parametrize("family", [["--segments", "4"], ["--spline", "cubic"]])
+def test_refinement_options_need_the_adaptive_family(capsys, argv, family):
+    code, out, err = run(capsys, "plan", SCARA, "--task", "3", *family, *argv)
     assert code == 2, (out, err)
-    assert f"{argv[0]}: only with --spline adaptive" in err, err
+    assert f"{argv[0]}: only with --spline adaptive, the default without --segments" in err, err
     assert len(err.strip().splitlines()) == 1, err
+
+
+def test_the_default_family_is_adaptive_and_segments_choose_the_papers():
+    assert default_spline(None, None) == "adaptive"
+    assert default_spline(None, 5) == "quintic" and default_spline(None, (3, 4)) == "quintic"
+    assert default_spline("cubic", None) == "cubic"
 
 
 def test_in_python_too(scara):
     with pytest.raises(emtraj.TaskError, match="tolerance: only for spline='adaptive'"):
-        emtraj.plan(scara, *SCARA_TASK3, mu=1.0, tolerance=0.01)
+        emtraj.plan(scara, *SCARA_TASK3, mu=1.0, segments=4, tolerance=0.01)
     with pytest.raises(emtraj.TaskError, match="segments: not with spline='adaptive'"):
         emtraj.plan(scara, *SCARA_TASK3, mu=1.0, spline="adaptive", segments=12)
 

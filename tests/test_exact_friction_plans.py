@@ -41,10 +41,12 @@ def _assert_within(solution: emtraj.Solution, what: str) -> None:
 
 @pytest.fixture(scope="module")
 def default_plans(scara):
-    """README's main job and Table 2's tasks at μ = 1, default options."""
+    """README's main job (the default, adaptive family) and Table 2's tasks at μ = 1 with the
+    paper's quintic and its search over segment counts."""
     plans = {"README: task 1, μ = 0.6": emtraj.plan(scara, *TASKS[1], mu=0.6)}
     for task in (1, 2, 3):
-        plans[f"task {task}, μ = 1"] = emtraj.plan(scara, *TASKS[task], mu=1.0)
+        plans[f"task {task}, μ = 1"] = emtraj.plan(scara, *TASKS[task], mu=1.0,
+                                                   spline="quintic")
     return plans
 
 
