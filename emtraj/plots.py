@@ -195,7 +195,9 @@ def _title(solution: Solution) -> str:
     worst = audit.worst() if audit.checks else None
     head = (
         f"{solution.robot.name}: T = {solution.duration:.4g} s, J = {solution.cost:.4g} s, "
-        f"μ = {solution.mu:g}, {solution.spline_kind} spline, {solution.segments} segments"
+        f"μ = {solution.mu:g}, "
+        f"{'B-spline' if solution.spline_kind == 'bspline' else solution.spline_kind + ' spline'}"
+        f", {solution.segments} segments"
     )
     if worst is None:
         return head
