@@ -16,6 +16,7 @@ points of one family and joint into :class:`BindingSpan` time spans.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -60,7 +61,7 @@ class BindingSpan:
 
     def describe(self) -> str:
         """E.g. ``"current joint1 0.00–0.42 s"``."""
-        return f"{self.constraint} {self.joint} {_times(self)} s"
+        return f"{self.constraint} {self.joint} {_times(self.t_start, self.t_end)} s"
 
 
 def binding_spans(
@@ -166,9 +167,17 @@ def _merge(constraint: str, joint: str, points: Mapping[float | None, tuple[floa
     return spans
 
 
+#: :func:`describe_binding` prints times to this resolution [s], and joins the spans of one
+#: constraint and joint whose printed times are no farther apart (a refined plan binds on many
+#: short spans).
+PRINTED_RESOLUTION = 0.01
+
+
 def describe_binding(spans: Sequence[BindingSpan]) -> str:
     """One line, grouped by constraint and joint, the largest multiplier first: ``"current
-    joint1 0.00–0.42, 0.61 s; voltage joint2 0.18 s"`` (``"none reported"`` without spans).
+    joint1 0.00–0.42, 0.61 s; voltage joint2 0.18 s"`` (``"none reported"`` without spans);
+    spans of a group whose printed times are at most :data:`PRINTED_RESOLUTION` apart print as
+    one.
     """
     if not spans:
         return "none reported"
@@ -177,11 +186,25 @@ def describe_binding(spans: Sequence[BindingSpan]) -> str:
         groups.setdefault((span.constraint, span.joint), []).append(span)
     order = sorted(groups.items(), key=lambda item: -max(s.multiplier for s in item[1]))
     return "; ".join(
-        f"{constraint} {joint} " + ", ".join(_times(s) for s in members) + " s"
+        f"{constraint} {joint} " + ", ".join(_times(a, b) for a, b in _joined(members)) + " s"
         for (constraint, joint), members in order
     )
 
 
-def _times(span: BindingSpan) -> str:
-    start, end = f"{span.t_start:.2f}", f"{span.t_end:.2f}"
+def _joined(spans: Sequence[BindingSpan]) -> list[tuple[float, float]]:
+    """The spans' [t_start, t_end] in time order, those whose printed times are at most
+    PRINTED_RESOLUTION apart joined.
+    """
+    out: list[tuple[float, float]] = []
+    for span in sorted(spans, key=lambda s: s.t_start):
+        printed_gap = round(span.t_start, 2) - round(out[-1][1], 2) if out else math.inf
+        if printed_gap <= PRINTED_RESOLUTION + 1e-9:
+            out[-1] = (out[-1][0], max(out[-1][1], span.t_end))
+        else:
+            out.append((span.t_start, span.t_end))
+    return out
+
+
+def _times(t_start: float, t_end: float) -> str:
+    start, end = f"{t_start:.2f}", f"{t_end:.2f}"
     return start if start == end else f"{start}–{end}"

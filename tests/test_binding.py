@@ -135,3 +135,13 @@ def test_cli_prints_and_summarises_the_binding(capsys):
     assert code == 0
     line = next(x for x in out.splitlines() if x.strip().startswith("set by:"))
     assert "current joint1" in line, out
+
+
+def test_spans_closer_than_the_printed_resolution_print_as_one():
+    """A refined plan binds on many short spans; printed to 0.01 s, those at most 0.01 s apart
+    are one (hand-made spans: 0.010, 0.012–0.020 and 0.030 join, 0.500 stays apart)."""
+    spans = [BindingSpan("current", "joint1", t0, t1, m) for t0, t1, m in
+             [(0.030, 0.030, 0.1), (0.010, 0.010, 0.3), (0.012, 0.020, 0.2),
+              (0.500, 0.500, 0.05)]]
+    spans.append(BindingSpan("voltage", "joint2", 0.2, 0.2, 0.01))
+    assert describe_binding(spans) == "current joint1 0.01–0.03, 0.50 s; voltage joint2 0.20 s"
