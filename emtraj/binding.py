@@ -167,10 +167,13 @@ def _merge(constraint: str, joint: str, points: Mapping[float | None, tuple[floa
     return spans
 
 
-#: :func:`describe_binding` prints times to this resolution [s], and joins the spans of one
-#: constraint and joint whose printed times are no farther apart (a refined plan binds on many
-#: short spans).
-PRINTED_RESOLUTION = 0.01
+#: :func:`describe_binding` prints times with this many decimals of a second, and joins the
+#: spans of one constraint and joint whose printed times are at most one such step apart (a
+#: refined plan binds on many short spans).
+PRINTED_DECIMALS = 2
+
+#: One printed step of :func:`describe_binding` [s].
+PRINTED_RESOLUTION = 10.0 ** -PRINTED_DECIMALS
 
 
 def describe_binding(spans: Sequence[BindingSpan]) -> str:
@@ -197,7 +200,8 @@ def _joined(spans: Sequence[BindingSpan]) -> list[tuple[float, float]]:
     """
     out: list[tuple[float, float]] = []
     for span in sorted(spans, key=lambda s: s.t_start):
-        printed_gap = round(span.t_start, 2) - round(out[-1][1], 2) if out else math.inf
+        printed_gap = (round(span.t_start, PRINTED_DECIMALS)
+                       - round(out[-1][1], PRINTED_DECIMALS)) if out else math.inf
         if printed_gap <= PRINTED_RESOLUTION + 1e-9:
             out[-1] = (out[-1][0], max(out[-1][1], span.t_end))
         else:
@@ -206,5 +210,5 @@ def _joined(spans: Sequence[BindingSpan]) -> list[tuple[float, float]]:
 
 
 def _times(t_start: float, t_end: float) -> str:
-    start, end = f"{t_start:.2f}", f"{t_end:.2f}"
+    start, end = f"{t_start:.{PRINTED_DECIMALS}f}", f"{t_end:.{PRINTED_DECIMALS}f}"
     return start if start == end else f"{start}–{end}"

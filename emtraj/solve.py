@@ -65,7 +65,6 @@ CONVERGED = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCES
 UNFINISHED = {"Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "User_Requested_Stop"}
 
 
-
 @dataclass(frozen=True)
 class FamilyRun:
     """What :meth:`Planner.solve_family` found: the plan, and the NLP, solver run and row
