@@ -30,6 +30,12 @@ family:
    than the tolerance (relative), or when the segment or time budget is reached, and returns
    the best audited plan of all levels: never worse than level 0.
 
+Each level's NLP takes its exact derivatives pointwise
+(:mod:`emtraj.transcription.pointwise`: one grid point's dense Hessian and Jacobian, built and
+compiled once per problem, assembled with the level's basis), so a new level costs no symbolic
+differentiation (SCARA task 1, μ = 0.6, seven levels: builds 2.0 s of a 6.8 s plan, against
+12.5 s of 21 s with CasADi's own derivatives).
+
 Audit failures within a level are repaired by row-local tightening (``tightening="local"``:
 only the grid rows next to where a limit was exceeded), each re-solve started from the last
 run's primal and dual point (``warm=True``), and the limits over the whole move (the RMS
@@ -103,8 +109,13 @@ MIN_TIME_POINTS_PER_SEGMENT = 6
 #: The least wall time [s] a refined solve is given when the time budget is nearly spent.
 MIN_SOLVE_SECONDS = 1.0
 
-#: The least wall time [s] the second stage is given when the time budget is nearly spent.
-SECOND_STAGE_MIN_SECONDS = 10.0
+#: The share of the time budget kept for the second stage at μ = 1 [-]: the levels stop at
+#: the rest, so that the whole plan ends within the budget (the second stage used to get 10 s
+#: beyond it: 70 s for a 60 s budget on the UR5 and Panda moves).
+SECOND_STAGE_SHARE = 0.15
+
+#: The least wall time [s] a second stage is given when the levels ran past their share.
+SECOND_STAGE_MIN_SECONDS = 1.0
 
 #: IPOPT options of the refined levels, which start from the previous level's optimum: also
 #: stop where the objective has changed by less than 1e-6 (relative) in each of 10 iterations
@@ -130,8 +141,11 @@ DEFAULT_TOLERANCE = 2e-3
 #: The default segment budget.
 DEFAULT_MAX_SEGMENTS = 48
 
-#: The default time budget [s] of the refinement (Planner.plan's ``time_budget``).
-DEFAULT_TIME_BUDGET = 60.0
+#: The default time budget [s] of the plan (Planner.plan's ``time_budget``): with loading the
+#: robot and the last audits, a default plan on the UR5 and Panda moves ends within issue 10's
+#: 60 s on this project's 2-core machine (with a 60 s budget they took 60.1–60.2 s; every arm
+#: plan is ended by the budget, the SCARA's by the tolerance, in 3–44 s).
+DEFAULT_TIME_BUDGET = 55.0
 
 #: Level 0 on the paper's quintic (:attr:`AdaptiveOptions.initial_family`): on the SCARA it
 #: solves in under 1 s where 8 B-spline spans take 3–11 s (two starts, 100–400 IPOPT
@@ -157,7 +171,9 @@ class AdaptiveOptions:
     max_segments: int = DEFAULT_MAX_SEGMENTS
     """Segment budget: no level has more spans."""
     time_budget: float | None = None
-    """Wall-time budget [s]: no new level starts after it (None: no budget)."""
+    """Wall-time budget [s] of the whole plan: no new level or repair starts after it (at μ = 1
+    after all but :data:`SECOND_STAGE_SHARE` of it, which the second stage has; None: no
+    budget)."""
     degree: int = 5
     """Degree of the B-spline family (3 .. 7)."""
     continuity: int = MIN_CONTINUITY
@@ -256,6 +272,10 @@ def plan_adaptive(
     """
     options.check()
     started = time.perf_counter()
+    second_stage = task.mu == 1.0 and options.second_stage
+    # the levels' share of the time budget (the second stage has the rest)
+    levels_budget = options if options.time_budget is None or not second_stage else (
+        dataclasses.replace(options, time_budget=options.time_budget * (1 - SECOND_STAGE_SHARE)))
     family: Spline = (
         make_spline(INITIAL_QUINTIC, options.initial_segments)
         if options.initial_family == INITIAL_QUINTIC
@@ -275,14 +295,15 @@ def plan_adaptive(
                f"{family.segments} segments")
         level_options, level_common = solver_options, common
         if level > 0:
-            level_options = _refined_options(solver, solver_options, options, started)
+            level_options = _refined_options(solver, solver_options, levels_budget, started)
             level_common = common | {"max_refinements": min(max_refinements,
                                                             REFINED_MAX_REFINEMENTS)}
         try:
             run = planner.solve_family(
                 task, family, _intervals(family, options, task.mu), guesses,
                 solver_options=level_options, warm=True,
-                deadline=_deadline(options, started) if level else None, unfinished=level > 0,
+                deadline=_deadline(levels_budget, started) if level else None,
+                unfinished=level > 0,
                 **(level_common | carried),
             )
         except InfeasibleTrajectoryError as exc:
@@ -291,7 +312,8 @@ def plan_adaptive(
             # a refined level that passes no audit ends the refinement: the best so far stands
             levels.append(RefinementLevel(family.segments, math.inf, math.nan, False, 0.0, 0.0,
                                           str(exc)))
-            stopped_by = "time_budget" if _spent(options, started) else "infeasible_level"
+            stopped_by = ("time_budget" if _spent(levels_budget, started)
+                          else "infeasible_level")
             break
         outcome = run.solution
         levels.append(RefinementLevel(
@@ -312,7 +334,7 @@ def plan_adaptive(
         if worse > WORSE_LEVELS:
             stopped_by = "no_gain"
             break
-        if _spent(options, started):
+        if _spent(levels_budget, started):
             stopped_by = "time_budget"
             break
         source = outcome if worse else best.solution
@@ -335,7 +357,7 @@ def plan_adaptive(
     solve_time = sum(level.solve_time for level in levels)
     build_time = sum(level.build_time for level in levels)
     solution = best.solution
-    if task.mu == 1.0 and options.second_stage:
+    if second_stage:
         report("second_stage", f"second stage: least energy within "
                f"{100 * SECOND_STAGE_TOLERANCE:g} % of the minimum time")
         # on the best level's NLP and solver (no rebuild) if its IPOPT wall-time cap fits in

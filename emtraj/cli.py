@@ -166,8 +166,10 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--max-segments",
                       help=f"--spline adaptive: segment budget (default {DEFAULT_MAX_SEGMENTS})")
     plan.add_argument("--time-budget",
-                      help="--spline adaptive: no new refinement level, and no refined solve "
-                           f"longer, than this many seconds (default {DEFAULT_TIME_BUDGET:g})")
+                      help="--spline adaptive: the plan's wall time in seconds; no refinement "
+                           "level or repair starts, and no refined solve runs, past it (at "
+                           "mu = 1 past 85 %% of it: the second stage has the rest) (default "
+                           f"{DEFAULT_TIME_BUDGET:g})")
     plan.add_argument("--solver", default="ipopt", choices=("ipopt", "sqp"),
                       help="IPOPT (default) or CasADi's sqpmethod")
     plan.add_argument("--max-duration", default="60",

@@ -234,7 +234,7 @@ class Planner(OnProblem):
             max_refinements: Audit failures to repair before giving up.
             progress: Told of every stage (:mod:`emtraj.progress`): each segment count, NLP
                 build, C compile, start and refinement.
-            derivatives: ``"structured"``, ``"casadi"`` or ``"auto"``
+            derivatives: ``"auto"``, ``"pointwise"``, ``"structured"`` or ``"casadi"``
                 (:func:`emtraj.ocp.options.derivative_mode`).
             solver_options: CasADi ``nlpsol`` options merged over emtraj's defaults, e.g.
                 ``{"ipopt": {"max_wall_time": 10.0}}`` (:mod:`emtraj.ocp.options`).
@@ -242,9 +242,9 @@ class Planner(OnProblem):
                 refinement stops (> 0; default :data:`~emtraj.adaptive.DEFAULT_TOLERANCE`).
             max_segments: ``"adaptive"`` only: the segment budget (default
                 :data:`~emtraj.adaptive.DEFAULT_MAX_SEGMENTS`).
-            time_budget: ``"adaptive"`` only: no new level starts after this many seconds, no
-                single refined solve runs longer, and the second stage gets what is left (at
-                least 10 s) (default
+            time_budget: ``"adaptive"`` only: the plan's wall time [s]; at μ = 1 the levels
+                get 85 % of it (no new level or repair starts after that, every refined solve
+                is stopped there) and the second stage the rest (default
                 :data:`~emtraj.adaptive.DEFAULT_TIME_BUDGET`; None: no budget). When a budget
                 stops the refinement first, the best audited plan is returned with
                 ``metadata["tolerance_reached"]`` False.

@@ -16,12 +16,12 @@ from problems import SCARA_TASK3
 from scipy.interpolate import BSpline, PPoly
 
 import emtraj
-from emtraj.adaptive import SECOND_STAGE_TOLERANCE, AdaptiveOptions
+from emtraj.adaptive import SECOND_STAGE_SHARE, SECOND_STAGE_TOLERANCE, AdaptiveOptions
 from emtraj.bspline import BSplineFamily
 from emtraj.cli import main
 from emtraj.export import load_solution, write_json
 from emtraj.robot import load_robot
-from emtraj.solve import DEFAULT_STARTS, default_spline, planner_for
+from emtraj.solve import DEFAULT_STARTS, Planner, default_spline, planner_for
 from emtraj.splines import make_spline
 from emtraj.transcription.carry import carried_multipliers
 
@@ -309,6 +309,30 @@ def test_the_second_stage_keeps_idle_joints_still():
     idle = q[:, 1:] - np.asarray(start)[1:]
     assert np.max(np.abs(idle)) < 0.05, np.max(np.abs(idle), axis=0)
     assert plan.feasible
+
+
+def test_at_mu_1_the_levels_leave_the_second_stage_its_share_of_the_budget(scara, monkeypatch):
+    """Every refined level stops at (1 - SECOND_STAGE_SHARE) of the time budget, the second
+    stage at the budget's end: the whole plan ends within it."""
+    calls = []
+    original = Planner.solve_family
+
+    def spy(self, task, *args, deadline=None, **kwargs):
+        calls.append((task.mu, deadline))
+        return original(self, task, *args, deadline=deadline, **kwargs)
+
+    monkeypatch.setattr(Planner, "solve_family", spy)
+    budget = 30.0
+    before = time.perf_counter()
+    plan = emtraj.plan(scara, *SCARA_TASK3, mu=1.0, time_budget=budget, max_segments=6)
+    after = time.perf_counter()
+    levels = [d for mu, d in calls if mu == 1.0 and d is not None]
+    second = [d for mu, d in calls if mu == 0.0]
+    assert levels and second and plan.metadata["second_stage"]["applied"]
+    share = budget * (1 - SECOND_STAGE_SHARE)
+    # the plan started between `before` and `after`
+    assert all(before + share <= d <= after + share for d in levels)
+    assert all(before + budget <= d <= after + budget for d in second)
 
 
 # -- the command line ---------------------------------------------------------------------------

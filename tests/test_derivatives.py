@@ -1,7 +1,8 @@
-"""derivatives="structured": emtraj's Lagrangian Hessian and constraint Jacobian of the spline NLP
-and of the fine-mesh NLP equal CasADi's own derivatives of the same NLP, at random primal,
-parameter and multiplier values (every drive field, gear ratio and rotor inertia included,
-varied), on the UR5 (6 joints; robots/ur5)."""
+"""derivatives="structured" and "pointwise": emtraj's Lagrangian Hessian and constraint Jacobian
+of the spline NLP (the paper's quintic and the adaptive B-spline) and of the fine-mesh NLP equal
+CasADi's own derivatives of the same NLP, at random primal, parameter and multiplier values
+(every drive field, gear ratio and rotor inertia included, varied), on the UR5 (6 joints;
+robots/ur5) and the SCARA."""
 
 from __future__ import annotations
 
@@ -13,10 +14,18 @@ import numpy as np
 import pytest
 
 import emtraj
+from emtraj.bspline import BSplineFamily
+from emtraj.constraints import DEFAULT_CONSTRAINTS
 from emtraj.ocp import Task
 from emtraj.ocp.options import derivative_mode
+from emtraj.threads import DEFAULT_THREADS, THREADS_ENV, blas_threads
 
-UR5 = Path(__file__).resolve().parent.parent / "robots" / "ur5"
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+UR5 = ROBOTS / "ur5"
+
+#: The constraints of eq. (14) without the limits over the whole move (the RMS current): the
+#: adaptive levels' NLP until the audit finds the RMS current near its bound.
+INSTANT = tuple(c for c in DEFAULT_CONSTRAINTS if not c.over_the_move)
 
 #: Both are exact derivatives, evaluated in another order: rounding of sums over the grid points
 #: of entries up to ~1e4 in size, so 1e-8 relative to the largest entry.
@@ -40,11 +49,11 @@ def random_point(transcription, seed: int):
     start, goal = rng.uniform(-1.5, 1.5, (2, robot.dof))
     nominal = robot.motor_parameters
     # every drive field is a parameter, the gear ratio and rotor inertia too: vary them all
-    motors = emtraj.MotorParameters(**{
-        f: np.asarray(getattr(nominal, f)) * rng.uniform(0.5, 1.5, robot.dof)
-        for f in nominal.names()
-    })
-    assert np.all(np.asarray(nominal.rotor_inertia) > 0)  # so that J_m·N² varies
+    fields = {f: np.asarray(getattr(nominal, f)) * rng.uniform(0.5, 1.5, robot.dof)
+              for f in nominal.names()}
+    # so that J_m·N² varies (the SCARA's table has its rotors in the links: J_m = 0)
+    fields["rotor_inertia"] = fields["rotor_inertia"] + rng.uniform(1e-5, 1e-4, robot.dof)
+    motors = emtraj.MotorParameters(**fields)
     p = transcription.parameters(Task(start, goal, rng.uniform(0.0, 1.0)), motors)
     lam_f = rng.uniform(0.1, 2.0)
     lam_g = rng.normal(size=transcription.nlp["g"].shape[0])
@@ -108,12 +117,108 @@ def test_structured_mesh_derivatives_equal_casadis(mesh, seed):
                                atol=TOL_RELATIVE * np.max(np.abs(hess_ref)))
 
 
+def pointwise_case(robot_folder: str, breakpoints, extra=()):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = emtraj.load_robot(ROBOTS / robot_folder)
+    ocp = emtraj.OptimalControlProblem(robot, INSTANT)
+    family = BSplineFamily(5, np.asarray(breakpoints, float), 2)
+    return emtraj.SplineTranscription(ocp, family, 4, extra)
+
+
+@pytest.mark.parametrize("robot_folder, breakpoints, extra, seed", [
+    # uneven spans, as the refinement makes them, and two audit points with zero weight
+    ("scara_irccyn", [0.0, 0.1, 0.15, 0.4, 0.42, 0.7, 1.0], (0.123, 0.801), 0),
+    ("scara_irccyn", [0.0, 0.5, 1.0], (), 1),
+    ("ur5", [0.0, 0.2, 0.25, 0.6, 1.0], (0.33,), 2),
+])
+def test_pointwise_jacobian_and_hessian_equal_casadis(robot_folder, breakpoints, extra, seed):
+    transcription = pointwise_case(robot_folder, breakpoints, extra)
+    assert transcription.pointwise_available
+    pointwise = transcription.pointwise_functions()
+    jac, hess = casadi_derivatives(transcription)
+    x, p, lam_f, lam_g = random_point(transcription, seed)
+
+    g_mine, jac_mine = (np.asarray(ca.DM(v)) for v in pointwise["jac_g"](x, p))
+    g_ref, jac_ref = (np.asarray(ca.DM(v)) for v in jac(x, p))
+    np.testing.assert_allclose(g_mine, g_ref, rtol=0, atol=TOL_RELATIVE * np.max(np.abs(g_ref)))
+    np.testing.assert_allclose(jac_mine, jac_ref, rtol=0,
+                               atol=TOL_RELATIVE * np.max(np.abs(jac_ref)))
+    hess_mine = np.asarray(ca.DM(pointwise["hess_lag"](x, p, lam_f, lam_g)))
+    hess_ref = np.asarray(ca.DM(hess(x, p, lam_f, lam_g)))
+    assert np.max(np.abs(hess_ref)) > 0
+    np.testing.assert_allclose(hess_mine, hess_ref, rtol=0,
+                               atol=TOL_RELATIVE * np.max(np.abs(hess_ref)))
+
+
+def test_pointwise_derivatives_apply_to_local_rows_only(transcription):
+    # the paper's quintic: every segment depends on every waypoint; the RMS rows couple every
+    # grid point
+    assert not transcription.pointwise_available
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = emtraj.load_robot(ROBOTS / "scara_irccyn")
+    family = BSplineFamily.uniform(4, 5, 2)
+    with_rms = emtraj.SplineTranscription(emtraj.OptimalControlProblem(robot), family, 4)
+    assert not with_rms.pointwise_available
+    with pytest.raises(emtraj.SolverOptionError, match="derivatives='pointwise' needs a B-spline"):
+        with_rms.solver("ipopt", derivatives="pointwise")
+
+
+class NeighbourSpeed(emtraj.Constraint):
+    """A user's constraint whose row at a grid point reads the next point too (the mean speed
+    of two neighbours): one row per point, yet not one point's."""
+
+    name = "neighbour_speed"
+
+    def ratio(self, s):
+        qd = s.qd
+        following = ca.vertcat(qd[1:, :], qd[-1, :]) if s.symbolic else np.vstack(
+            [qd[1:], qd[-1:]])
+        return 0.5 * (qd + following) / s.per_joint(s.motors.max_motor_speed)
+
+
+def test_rows_that_read_other_points_fall_back_to_casadis_derivatives():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = emtraj.load_robot(ROBOTS / "scara_irccyn")
+    ocp = emtraj.OptimalControlProblem(robot, (*INSTANT, NeighbourSpeed()))
+    transcription = emtraj.SplineTranscription(ocp, BSplineFamily.uniform(4, 5, 2), 4)
+    assert transcription.pointwise_available  # one row per point: only evaluating tells
+    with pytest.raises(emtraj.SolverOptionError, match="read other grid points"):
+        transcription.pointwise_functions()
+    with pytest.raises(emtraj.SolverOptionError, match="read other grid points"):
+        transcription.solver("ipopt", derivatives="pointwise")
+    # "auto" falls back to CasADi's own derivatives: the same run as asking for them
+    task = Task(np.zeros(2), np.array([0.5, 0.3]), 1.0)
+    guess = np.linspace(task.start, task.goal, transcription.spline.n_free + 2)[1:-1]
+    runs = [transcription.solve(task, 1.0, guess, derivatives=d) for d in ("auto", "casadi")]
+    assert all(r.success for r in runs), [r.status for r in runs]
+    assert runs[0].iterations == runs[1].iterations
+    assert runs[0].duration == pytest.approx(runs[1].duration, rel=1e-12)
+
+
+def test_the_solvers_blas_runs_one_thread_by_default(transcription, monkeypatch):
+    transcription.solver("ipopt", derivatives="casadi")
+    threads = blas_threads()
+    if threads is None:
+        pytest.skip("this CasADi build bundles no OpenBLAS")
+    import os
+    expected = int(os.environ.get(THREADS_ENV) or DEFAULT_THREADS)
+    assert threads == expected
+
+
 def test_the_derivative_modes_and_their_rule():
+    assert derivative_mode("auto", "ipopt", 6, pointwise=True) == "pointwise"
+    assert derivative_mode("auto", "ipopt", 2, pointwise=True) == "pointwise"
+    assert derivative_mode("auto", "sqp", 2, pointwise=True) == "casadi"
+    with pytest.raises(emtraj.SolverOptionError, match="needs solver='ipopt'"):
+        derivative_mode("pointwise", "sqp", 2, pointwise=True)
     assert derivative_mode("auto", "ipopt", 6) == "structured"
     assert derivative_mode("auto", "ipopt", 2) == "casadi"
     assert derivative_mode("auto", "sqp", 6) == "casadi"
     assert derivative_mode("casadi", "ipopt", 6) == "casadi"
     with pytest.raises(emtraj.SolverOptionError, match="needs solver='ipopt'"):
         derivative_mode("structured", "sqp", 6)
-    with pytest.raises(ValueError, match="unknown derivatives 'exact'"):
+    with pytest.raises(ValueError, match="unknown derivatives 'exact'; use 'auto', 'pointwise'"):
         derivative_mode("exact", "ipopt", 6)

@@ -5,10 +5,14 @@ IPOPT's own options, ``"qpsol_options"``) is merged key by key over the default,
 ``{"ipopt": {"max_wall_time": 5.0}}`` keeps every other IPOPT default. A value ``None`` removes a
 default.
 
-The derivatives of the spline NLP are CasADi's own or emtraj's structured ones
-(:mod:`emtraj.transcription.structured`); ``derivatives="auto"`` takes the faster one by a rule
-measured with ``benchmarks/benchmark_scaling.py``: structured with IPOPT for more than
-:data:`STRUCTURED_MIN_DOF` − 1 joints.
+The derivatives of the spline NLP are CasADi's own or emtraj's pointwise
+(:mod:`emtraj.transcription.pointwise`) or structured ones
+(:mod:`emtraj.transcription.structured`); ``derivatives="auto"`` takes the fastest one that
+applies: pointwise on a B-spline family whose rows are all one grid point's (the adaptive
+levels; on the SCARA at 48 spans an 11x cheaper Hessian and 3x cheaper Jacobian than CasADi's,
+with no symbolic differentiation per level; on the UR5 at 24 spans 2.3x and 4x cheaper than
+the structured ones), else by a rule measured with ``benchmarks/benchmark_scaling.py``:
+structured with IPOPT for more than :data:`STRUCTURED_MIN_DOF` − 1 joints.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from ..errors import SolverOptionError
 SOLVERS = ("ipopt", "sqp")
 
 #: The derivative modes of the spline NLP.
-DERIVATIVES = ("auto", "structured", "casadi")
+DERIVATIVES = ("auto", "pointwise", "structured", "casadi")
 
 #: The electro-mechanical signals are expanded to SX (faster derivatives) up to this many joints;
 #: larger robots keep the mapped MX graph (expanding them takes longer than it saves).
@@ -67,6 +71,12 @@ WARM_START_OPTIONS: dict[str, Any] = {
     "warm_start_mult_bound_push": 1e-6,
 }
 
+#: MUMPS's pivot tolerance on a B-spline family's NLP (IPOPT's default 1e-6; IPOPT raises it
+#: again when a solve is inaccurate): fewer pivots for stability keep more of the band. UR5 base
+#: swing, 12 spans: 285 iterations at 94 ms instead of 332 at 113 ms; SCARA task 2 at μ = 1:
+#: 1.0047 x optimum in 44.9 s instead of 1.0063 in 49.2 s (side by side, load 2).
+BANDED_IPOPT_OPTIONS: dict[str, Any] = {"mumps_pivtol": 1e-8}
+
 #: MUMPS's METIS ordering, with the structured derivatives: the default ordering of these KKT
 #: systems (thousands of constraint rows, dense in the few variables) costs 3–4× more per
 #: iteration.
@@ -97,19 +107,27 @@ def check_solver(method: str) -> str:
     return method
 
 
-def derivative_mode(requested: str, method: str, dof: int) -> str:
-    """``"structured"`` or ``"casadi"``: what ``derivatives=requested`` means for a solver and
-    number of joints (sqpmethod takes no Jacobian function: always CasADi's).
+def derivative_mode(requested: str, method: str, dof: int, pointwise: bool = False) -> str:
+    """``"pointwise"``, ``"structured"`` or ``"casadi"``: what ``derivatives=requested`` means
+    for a solver, a number of joints and an NLP whose rows are all one grid point's
+    (``pointwise``; sqpmethod takes no Jacobian function: always CasADi's).
     """
     if requested not in DERIVATIVES:
         raise SolverOptionError(
-            f"unknown derivatives {requested!r}; use 'auto', 'structured' or 'casadi'"
+            f"unknown derivatives {requested!r}; use "
+            + ", ".join(repr(d) for d in DERIVATIVES[:-1]) + f" or {DERIVATIVES[-1]!r}"
         )
     if method != "ipopt":
-        if requested == "structured":
-            raise SolverOptionError("derivatives='structured' needs solver='ipopt'")
+        if requested in ("structured", "pointwise"):
+            raise SolverOptionError(f"derivatives={requested!r} needs solver='ipopt'")
         return "casadi"
+    if requested == "pointwise" and not pointwise:
+        raise SolverOptionError(
+            "derivatives='pointwise' needs a B-spline family without limits over the whole "
+            "move (the RMS current couples every grid point); use 'auto'")
     if requested == "auto":
+        if pointwise:
+            return "pointwise"
         return "structured" if dof >= STRUCTURED_MIN_DOF else "casadi"
     return requested
 
@@ -124,8 +142,8 @@ def spline_nlpsol_options(
     """
     expand = dof <= EXPAND_MAX_DOF
     if method == "ipopt":
-        ipopt = merged(IPOPT_OPTIONS, STRUCTURED_IPOPT_OPTIONS
-                       if derivatives == "structured" and not banded else None)
+        ipopt = merged(IPOPT_OPTIONS, BANDED_IPOPT_OPTIONS if banded
+                       else STRUCTURED_IPOPT_OPTIONS if derivatives == "structured" else None)
         defaults: dict[str, Any] = {"expand": expand, "print_time": False, "ipopt": ipopt}
         return "ipopt", merged(defaults, overrides)
     defaults = dict(SQP_OPTIONS, expand=expand, print_time=False)

@@ -51,6 +51,7 @@ from ..ocp import (
 )
 from ..ocp.options import derivative_mode, options_key, reference_nlpsol_options
 from ..signals import Signals, assemble_signals
+from ..threads import limit_solver_threads
 from .structured import structured_derivatives
 
 
@@ -336,6 +337,7 @@ class MeshTranscription(OnProblem):
             nlp_options = reference_nlpsol_options(self.robot.dof, warm, options)
             if mode == "structured":
                 nlp_options.update(self.derivative_functions())
+            limit_solver_threads()
             self._solvers[key] = ca.nlpsol(
                 f"emtraj_reference_{self.intervals}{'_warm' if warm else ''}", "ipopt", self._nlp,
                 nlp_options,

@@ -26,6 +26,7 @@ from scipy.sparse import csc_matrix
 
 from .. import interrupt
 from ..constraints import DEFAULT_CONSTRAINTS, Constraint
+from ..errors import SolverOptionError
 from ..grids import spline_grid
 from ..motors import MotorParameters
 from ..ocp import (
@@ -50,7 +51,9 @@ from ..ocp.options import (
 from ..robot import Robot
 from ..signals import assemble_signals
 from ..splines import SPLINE_KINDS, Spline
+from ..threads import limit_solver_threads
 from .deadline import Deadline
+from .pointwise import point_functions, pointwise_derivatives
 from .structured import structured_derivatives
 
 #: The relative step of :meth:`SplineTranscription.movable_rows` [-].
@@ -157,16 +160,17 @@ class SplineTranscription(OnProblem):
         waypoints = ca.vertcat(p.start.T, *interior, p.goal.T)
         assert waypoints.shape == (n_wp, n)
         # joint-major (n, n_points), the layout of the mapped per-point electromechanics
-        q, qd, qdd, qddd = (
-            ca.mtimes(_basis_matrix(self.bases[k], self.spline), waypoints).T / duration**k
-            for k in range(4)
-        )
+        # the spline's derivatives in normalised time, joint-major (n, n_points) each
+        unscaled = [ca.mtimes(_basis_matrix(self.bases[k], self.spline), waypoints).T
+                    for k in range(4)]
+        q, qd, qdd, qddd = (unscaled[k] / duration**k for k in range(4))
         # the links' torque and its rate at every point; the rotors' J_m·N² (parameters), the
         # friction (and its envelope) and the electrical model are added outside, in _outer
         dynamics = self.robot.link_torque_rate_function.map(self.n_points, "serial")
         signals: list[ca.MX] = list(dynamics(q, qd, qdd, qddd))
         kinematics = [q, qd, qdd, qddd]
-        cost, rows = self._outer(duration, kinematics, signals, p.motors, p.mu)
+        energy, rows = self._outer(duration, kinematics, signals, p.motors)
+        cost = objective(p.mu, duration, energy)
 
         self._x = ca.vertcat(duration, free)
         self._p = p.vector
@@ -175,26 +179,30 @@ class SplineTranscription(OnProblem):
         self._blocks = rows.blocks
         self._kinematics = ca.vertcat(*kinematics)
         self._symbols = (duration, kinematics, p)
+        # u_k = (T_f, y_k) at every point, for the pointwise derivatives
+        self._point_inputs = ca.vertcat(ca.repmat(duration, 1, self.n_points), *unscaled)
 
     def _outer(
         self, duration: Any, kinematics: Sequence[Any], signals: Sequence[Any],
-        motors: MotorParameters, mu: Any,
+        motors: MotorParameters, tau: Any = None, weights: Any = None,
     ) -> tuple[Any, RowBuilder]:
-        """J of eq. (12) and the constraint rows of eq. (14) from the joint-major kinematics and
-        the links' torque and torque rate (the rotors' reflected inertia and the friction
-        envelope are added here).
+        """The electrical term E of eq. (12) and the constraint rows of eq. (14) from the
+        joint-major kinematics and the links' torque and torque rate (the rotors' reflected
+        inertia and the friction envelope are added here), on this NLP's grid and quadrature
+        or on the points ``tau`` with ``weights`` given.
         """
         q, qd, qdd, qddd = kinematics
-        tau, tau_rate = signals
+        link_torque, link_torque_rate = signals
         grid = assemble_signals(
-            self.robot.friction, self.robot.coulomb_friction, motors, self.tau,
-            q.T, qd.T, qdd.T, qddd.T, tau.T, tau_rate.T,
+            self.robot.friction, self.robot.coulomb_friction, motors,
+            self.tau if tau is None else tau,
+            q.T, qd.T, qdd.T, qddd.T, link_torque.T, link_torque_rate.T,
         )
-        samples = self.ocp.samples(grid, duration, self.weights, motors)
-        cost = objective(mu, duration, electrical_energy(samples))
+        samples = self.ocp.samples(grid, duration, self.weights if weights is None else weights,
+                                   motors)
         rows = RowBuilder()
         rows.add_constraints(self.constraints, samples, "grid")
-        return cost, rows
+        return electrical_energy(samples), rows
 
     def movable_rows(self, task: Task, motors: MotorParameters | None, x: np.ndarray
                      ) -> np.ndarray:
@@ -221,10 +229,71 @@ class SplineTranscription(OnProblem):
         duration, kinematics, p = self._symbols
 
         def outer(signals: Sequence[ca.MX]) -> tuple[ca.MX, ca.MX]:
-            cost, rows = self._outer(duration, kinematics, signals, p.motors, p.mu)
-            return cost, rows.g()
+            energy, rows = self._outer(duration, kinematics, signals, p.motors)
+            return objective(p.mu, duration, energy), rows.g()
 
         return structured_derivatives(self.robot, self._x, self._p, self._kinematics, outer)
+
+    @property
+    def pointwise_available(self) -> bool:
+        """Whether :meth:`pointwise_functions` applies: a family whose control points act
+        locally (a B-spline) and every row one grid point's (no limit over the whole move:
+        every block has one row per point).
+        """
+        return (self.spline.kind not in SPLINE_KINDS
+                and not any(c.over_the_move for c in self.constraints)
+                and all(b.last - b.first == self.n_points for b in self._blocks))
+
+    def pointwise_functions(self) -> dict[str, ca.Function]:
+        """The pointwise ``hess_lag`` and ``jac_g`` of this NLP
+        (:mod:`emtraj.transcription.pointwise`).
+        """
+        _, _, p = self._symbols
+        robot = self.robot
+
+        def one_point(duration: ca.MX, kinematics: list[ca.MX]) -> tuple[ca.MX, ca.MX]:
+            # one grid point with a unit quadrature weight (no row reads its time)
+            signals: list[ca.MX] = list(robot.link_torque_rate_function(*kinematics))
+            energy, rows = self._outer(duration, kinematics, signals, p.motors,
+                                       np.array([0.5]), np.array([1.0]))
+            return energy, rows.g()
+
+        if not self.pointwise_available:
+            raise SolverOptionError("derivatives='pointwise' needs a B-spline family without "
+                                    "limits over the whole move; use 'auto'")
+        point_jac, point_hess, m = point_functions(self.ocp, p.vector, p.mu, one_point)
+        assert m * self.n_points == self._nlp["g"].shape[0], "one row per block and point"
+        functions = pointwise_derivatives(self._x, self._p, self._point_inputs, self.weights,
+                                          point_jac, point_hess, m)
+        self._check_pointwise(functions["jac_g"])
+        return functions
+
+    def _check_pointwise(self, jac_g: ca.Function) -> None:
+        """Raise SolverOptionError unless the pointwise rows are the NLP's at a random point: a
+        user's constraint whose rows at a grid point read other points (a difference, a
+        filter) has one row per point too, but its rows are not one point's.
+        """
+        rng = np.random.default_rng(0)
+        robot = self.robot
+        lower = np.where(np.isfinite(robot.lower), robot.lower, -1.0)
+        upper = np.where(np.isfinite(robot.upper), robot.upper, 1.0)
+        start, goal = rng.uniform(lower, upper, (2, robot.dof))
+        p = self.parameters(Task(start, goal, 0.5))
+        x = np.concatenate([[1.0], rng.uniform(np.repeat(lower, self.spline.n_free),
+                                               np.repeat(upper, self.spline.n_free))])
+        if self._g_function is None:
+            self._g_function = ca.Function("emtraj_g", [self._x, self._p], [self._nlp["g"]])
+        mine = np.asarray(jac_g(x, p)[0]).ravel()
+        nlp = np.asarray(self._g_function(x, p)).ravel()
+        if not np.allclose(mine, nlp, rtol=1e-9, atol=1e-12 * max(1.0, np.max(np.abs(nlp)))):
+            raise SolverOptionError(
+                "derivatives='pointwise': a constraint's rows at a grid point read other grid "
+                "points; use derivatives='auto' or 'casadi'")
+
+    def _fallback_derivatives(self) -> dict[str, ca.Function]:
+        """What ``derivatives="auto"`` gives an NLP whose rows are not pointwise."""
+        mode = derivative_mode("auto", "ipopt", self.robot.dof)
+        return self.derivative_functions() if mode == "structured" else {}
 
     # -- solving ---------------------------------------------------------------------------------
 
@@ -236,14 +305,15 @@ class SplineTranscription(OnProblem):
 
         Args:
             method: ``"ipopt"`` or ``"sqp"`` (CasADi's sqpmethod).
-            derivatives: ``"structured"``, ``"casadi"`` or ``"auto"``
-                (:func:`~emtraj.ocp.options.derivative_mode`).
+            derivatives: ``"pointwise"`` (:meth:`pointwise_functions`), ``"structured"``,
+                ``"casadi"`` or ``"auto"`` (:func:`~emtraj.ocp.options.derivative_mode`).
             options: CasADi ``nlpsol`` options merged over emtraj's defaults
                 (:mod:`emtraj.ocp.options`).
             warm: IPOPT started from a primal and dual point
                 (:data:`~emtraj.ocp.options.WARM_START_OPTIONS`; the caller's options win).
         """
-        mode = derivative_mode(derivatives, check_solver(method), self.robot.dof)
+        mode = derivative_mode(derivatives, check_solver(method), self.robot.dof,
+                               pointwise=self.pointwise_available)
         warm = warm and method == "ipopt"
         key = (method, mode, options_key(options), warm)
         if key not in self._solvers:
@@ -255,8 +325,17 @@ class SplineTranscription(OnProblem):
                 banded=self.spline.kind not in SPLINE_KINDS)
             if mode == "structured":
                 nlp_options.update(self.derivative_functions())
+            elif mode == "pointwise":
+                try:
+                    nlp_options.update(self.pointwise_functions())
+                except SolverOptionError:
+                    if derivatives == "pointwise":
+                        raise
+                    # "auto": a user's constraint that couples grid points
+                    nlp_options.update(self._fallback_derivatives())
             if method == "ipopt":
                 nlp_options["iteration_callback"] = self._deadline
+            limit_solver_threads()
             self._solvers[key] = ca.nlpsol(f"emtraj_{method}", plugin, self._nlp, nlp_options)
             self.build_time += time.perf_counter() - started
         return self._solvers[key]

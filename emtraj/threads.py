@@ -1,0 +1,69 @@
+"""How many threads the BLAS under IPOPT's linear solver runs (CasADi's bundled OpenBLAS).
+
+IPOPT factorises its KKT systems with MUMPS, which calls the OpenBLAS that the CasADi wheel
+bundles (``libcasadi-tp-openblas``); by default that BLAS starts one thread per core. The KKT
+blocks of emtraj's NLPs are small, so the threads mostly wait on each other: on this project's
+2-core machine a UR5 B-spline level (6 spans, 31 IPOPT iterations) took 3.16 s of wall time
+with two threads and 3.13 s with one, idle (6.2 against 3.1 s of CPU), and 7.2 s against
+3.3 s with another process on the second core (a test run, a second plan, a design study's
+other worker). emtraj therefore sets that BLAS to :data:`DEFAULT_THREADS` thread before it
+builds its first solver; ``$EMTRAJ_BLAS_THREADS`` sets another count. The setting holds for the
+whole process (every CasADi solver in it shares that library); NumPy's own BLAS is not touched.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+from pathlib import Path
+
+import casadi as ca
+
+_log = logging.getLogger(__name__)
+
+#: The environment variable that sets the thread count (a positive integer).
+THREADS_ENV = "EMTRAJ_BLAS_THREADS"
+
+#: The thread count without ``$EMTRAJ_BLAS_THREADS``.
+DEFAULT_THREADS = 1
+
+#: The BLAS the CasADi wheel bundles for MUMPS.
+BUNDLED_BLAS = "libcasadi-tp-openblas.so.0"
+
+_done = False
+
+
+def limit_solver_threads() -> None:
+    """Set CasADi's bundled OpenBLAS to ``$EMTRAJ_BLAS_THREADS`` (default
+    :data:`DEFAULT_THREADS`) threads, once per process; nothing when that library is not there
+    (another CasADi build) or the variable is not a positive integer (a warning says so).
+    """
+    global _done
+    if _done:
+        return
+    _done = True
+    text = os.environ.get(THREADS_ENV, "").strip()
+    try:
+        threads = int(text) if text else DEFAULT_THREADS
+        if threads < 1:
+            raise ValueError
+    except ValueError:
+        _log.warning("%s=%r is not a positive integer: the BLAS keeps its own thread count",
+                     THREADS_ENV, text)
+        return
+    library = Path(ca.__file__).parent / BUNDLED_BLAS
+    if not library.is_file():
+        return
+    try:
+        ctypes.CDLL(str(library)).openblas_set_num_threads(threads)
+    except (OSError, AttributeError) as exc:
+        _log.info("could not set the BLAS thread count (%s)", exc)
+
+
+def blas_threads() -> int | None:
+    """The thread count of CasADi's bundled OpenBLAS (None when it is not there)."""
+    library = Path(ca.__file__).parent / BUNDLED_BLAS
+    if not library.is_file():
+        return None
+    return int(ctypes.CDLL(str(library)).openblas_get_num_threads())
