@@ -74,23 +74,26 @@ def casadi_derivatives(transcription):
             ca.Function("casadi_hess_l", [x, p, lam_f, lam_g], [hessian]))
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_structured_jacobian_and_hessian_equal_casadis(transcription, seed):
-    structured = transcription.derivative_functions()
-    jac, hess = casadi_derivatives(transcription)
-    x, p, lam_f, lam_g = random_point(transcription, seed)
-
-    g_mine, jac_mine = (np.asarray(ca.DM(v)) for v in structured["jac_g"](x, p))
+def assert_equal_to_casadis(mine, nlp_owner, x, p, lam_f, lam_g):
+    """``mine`` (``jac_g``, ``hess_lag``) equal CasADi's own derivatives of the same NLP."""
+    jac, hess = casadi_derivatives(nlp_owner)
+    g_mine, jac_mine = (np.asarray(ca.DM(v)) for v in mine["jac_g"](x, p))
     g_ref, jac_ref = (np.asarray(ca.DM(v)) for v in jac(x, p))
     np.testing.assert_allclose(g_mine, g_ref, rtol=0, atol=TOL_RELATIVE * np.max(np.abs(g_ref)))
-    scale = np.max(np.abs(jac_ref))
-    np.testing.assert_allclose(jac_mine, jac_ref, rtol=0, atol=TOL_RELATIVE * scale)
-
-    hess_mine = np.asarray(ca.DM(structured["hess_lag"](x, p, lam_f, lam_g)))
+    np.testing.assert_allclose(jac_mine, jac_ref, rtol=0,
+                               atol=TOL_RELATIVE * np.max(np.abs(jac_ref)))
+    hess_mine = np.asarray(ca.DM(mine["hess_lag"](x, p, lam_f, lam_g)))
     hess_ref = np.asarray(ca.DM(hess(x, p, lam_f, lam_g)))
     assert np.max(np.abs(hess_ref)) > 0
     np.testing.assert_allclose(hess_mine, hess_ref, rtol=0,
                                atol=TOL_RELATIVE * np.max(np.abs(hess_ref)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_structured_jacobian_and_hessian_equal_casadis(transcription, seed):
+    x, p, lam_f, lam_g = random_point(transcription, seed)
+    assert_equal_to_casadis(transcription.derivative_functions(), transcription, x, p, lam_f,
+                            lam_g)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -102,19 +105,7 @@ def test_structured_mesh_derivatives_equal_casadis(mesh, seed):
     p = mesh.parameters(rng.uniform(0.0, 1.0), mesh.robot.motor_parameters)
     lam_f = rng.uniform(0.1, 2.0)
     lam_g = rng.normal(size=mesh.blocks[-1].last)
-    structured = mesh.derivative_functions()
-    jac, hess = casadi_derivatives(mesh)
-
-    g_mine, jac_mine = (np.asarray(ca.DM(v)) for v in structured["jac_g"](x, p))
-    g_ref, jac_ref = (np.asarray(ca.DM(v)) for v in jac(x, p))
-    np.testing.assert_allclose(g_mine, g_ref, rtol=0, atol=TOL_RELATIVE * np.max(np.abs(g_ref)))
-    np.testing.assert_allclose(jac_mine, jac_ref, rtol=0,
-                               atol=TOL_RELATIVE * np.max(np.abs(jac_ref)))
-    hess_mine = np.asarray(ca.DM(structured["hess_lag"](x, p, lam_f, lam_g)))
-    hess_ref = np.asarray(ca.DM(hess(x, p, lam_f, lam_g)))
-    assert np.max(np.abs(hess_ref)) > 0
-    np.testing.assert_allclose(hess_mine, hess_ref, rtol=0,
-                               atol=TOL_RELATIVE * np.max(np.abs(hess_ref)))
+    assert_equal_to_casadis(mesh.derivative_functions(), mesh, x, p, lam_f, lam_g)
 
 
 def pointwise_case(robot_folder: str, breakpoints, extra=()):
@@ -135,20 +126,9 @@ def pointwise_case(robot_folder: str, breakpoints, extra=()):
 def test_pointwise_jacobian_and_hessian_equal_casadis(robot_folder, breakpoints, extra, seed):
     transcription = pointwise_case(robot_folder, breakpoints, extra)
     assert transcription.pointwise_available
-    pointwise = transcription.pointwise_functions()
-    jac, hess = casadi_derivatives(transcription)
     x, p, lam_f, lam_g = random_point(transcription, seed)
-
-    g_mine, jac_mine = (np.asarray(ca.DM(v)) for v in pointwise["jac_g"](x, p))
-    g_ref, jac_ref = (np.asarray(ca.DM(v)) for v in jac(x, p))
-    np.testing.assert_allclose(g_mine, g_ref, rtol=0, atol=TOL_RELATIVE * np.max(np.abs(g_ref)))
-    np.testing.assert_allclose(jac_mine, jac_ref, rtol=0,
-                               atol=TOL_RELATIVE * np.max(np.abs(jac_ref)))
-    hess_mine = np.asarray(ca.DM(pointwise["hess_lag"](x, p, lam_f, lam_g)))
-    hess_ref = np.asarray(ca.DM(hess(x, p, lam_f, lam_g)))
-    assert np.max(np.abs(hess_ref)) > 0
-    np.testing.assert_allclose(hess_mine, hess_ref, rtol=0,
-                               atol=TOL_RELATIVE * np.max(np.abs(hess_ref)))
+    assert_equal_to_casadis(transcription.pointwise_functions(), transcription, x, p, lam_f,
+                            lam_g)
 
 
 def test_pointwise_derivatives_apply_to_local_rows_only(transcription):
