@@ -143,8 +143,8 @@ DEFAULT_MAX_SEGMENTS = 48
 
 #: The default time budget [s] of the plan (Planner.plan's ``time_budget``): with loading the
 #: robot and the last audits, a default plan on the UR5 and Panda moves ends within issue 10's
-#: 60 s on this project's 2-core machine (with a 60 s budget they took 60.1–60.2 s; every arm
-#: plan is ended by the budget, the SCARA's by the tolerance, in 3–44 s).
+#: 60 s on this project's 2-core machine (with a 60 s budget they took 60.1–60.2 s; the arm plans
+#: end at the budget or just before it, the SCARA's by the tolerance in 3–41 s).
 DEFAULT_TIME_BUDGET = 55.0
 
 #: Level 0 on the paper's quintic (:attr:`AdaptiveOptions.initial_family`): on the SCARA it
