@@ -6,6 +6,7 @@ robots/ur5) and the SCARA."""
 
 from __future__ import annotations
 
+import os
 import warnings
 from pathlib import Path
 
@@ -178,12 +179,11 @@ def test_rows_that_read_other_points_fall_back_to_casadis_derivatives():
     assert runs[0].duration == pytest.approx(runs[1].duration, rel=1e-12)
 
 
-def test_the_solvers_blas_runs_one_thread_by_default(transcription, monkeypatch):
+def test_the_solvers_blas_runs_one_thread_by_default(transcription):
     transcription.solver("ipopt", derivatives="casadi")
     threads = blas_threads()
     if threads is None:
         pytest.skip("this CasADi build bundles no OpenBLAS")
-    import os
     expected = int(os.environ.get(THREADS_ENV) or DEFAULT_THREADS)
     assert threads == expected
 

@@ -91,7 +91,6 @@ def pointwise_derivatives(
     # E = ∂vec(U)/∂x: constant, since U is linear in x
     e_matrix = ca.Function("inputs_jacobian", [x, p], [ca.jacobian(ca.vec(inputs), x)])
     e_dm = e_matrix(np.zeros(x.shape[0]), np.zeros(p.shape[0]))
-    e_dm = ca.DM(e_dm.sparsity(), e_dm.nonzeros())
     # point-major row k·m + b -> the NLP's block-major row b·n_pts + k
     order = np.arange(m * n_pts).reshape(n_pts, m).T.ravel()  # new row r reads old row order[r]
     permutation = ca.DM(ca.Sparsity.triplet(m * n_pts, m * n_pts, list(range(m * n_pts)),
