@@ -3,11 +3,12 @@
 IPOPT factorises its KKT systems with MUMPS, which calls the OpenBLAS that the CasADi wheel
 bundles (``libcasadi-tp-openblas``); by default that BLAS starts one thread per core. The KKT
 blocks of emtraj's NLPs are small, so the threads mostly wait on each other: on this project's
-2-core machine a UR5 B-spline level (6 spans, 31 IPOPT iterations) took 3.16 s of wall time
-with two threads and 3.13 s with one, idle (6.2 against 3.1 s of CPU), and 7.2 s against
-3.3 s with another process on the second core (a test run, a second plan, a design study's
-other worker). emtraj therefore sets that BLAS to :data:`DEFAULT_THREADS` thread before it
-builds its first solver; ``$EMTRAJ_BLAS_THREADS`` sets another count. The setting holds for the
+2-core machine one IPOPT run of a UR5 B-spline level took 3.7 s of wall time with two threads
+and 3.9 s with one, idle (7.3 against 4.0 s of CPU), and 11.8 against 4.1 s with a busy process
+on the other core (a test run, a second plan, a design study's other worker;
+``benchmarks/benchmark_pointwise.py``). emtraj therefore sets that BLAS to
+:data:`DEFAULT_THREADS` thread before it builds its first solver; ``$EMTRAJ_BLAS_THREADS`` sets
+another count. The setting holds for the
 whole process (every CasADi solver in it shares that library); NumPy's own BLAS is not touched.
 """
 

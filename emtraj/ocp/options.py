@@ -9,10 +9,11 @@ The derivatives of the spline NLP are CasADi's own or emtraj's pointwise
 (:mod:`emtraj.transcription.pointwise`) or structured ones
 (:mod:`emtraj.transcription.structured`); ``derivatives="auto"`` takes the fastest one that
 applies: pointwise on a B-spline family whose rows are all one grid point's (the adaptive
-levels; on the SCARA at 48 spans an 11x cheaper Hessian and 3x cheaper Jacobian than CasADi's,
-with no symbolic differentiation per level; on the UR5 at 24 spans 2.3x and 4x cheaper than
-the structured ones), else by a rule measured with ``benchmarks/benchmark_scaling.py``:
-structured with IPOPT for more than :data:`STRUCTURED_MIN_DOF` − 1 joints.
+levels; ``benchmarks/benchmark_pointwise.py``: on the SCARA at 48 spans a 7x cheaper Hessian and
+2.5x cheaper Jacobian than CasADi's, with no symbolic differentiation per level; on the UR5 at
+24 spans 2x and 2.3x cheaper than the structured ones), else by a rule measured with
+``benchmarks/benchmark_scaling.py``: structured with IPOPT for more than
+:data:`STRUCTURED_MIN_DOF` − 1 joints.
 """
 
 from __future__ import annotations
