@@ -31,7 +31,7 @@ from .audit import Audit, audit_trajectory, constraint_ratios, trajectory_sample
 from .binding import BindingSpan, binding_spans
 from .budget import check_nlp, memory_limit, nlp_bytes
 from .constraints import DEFAULT_CONSTRAINTS, Constraint
-from .errors import InfeasibleTrajectoryError, TaskError
+from .errors import InfeasibleTrajectoryError, SolverOptionError, TaskError
 from .friction import EXACT, FrictionModel
 from .grids import audit_grid, default_intervals
 from .motors import MotorParameters
@@ -234,8 +234,9 @@ class Planner(OnProblem):
             max_refinements: Audit failures to repair before giving up.
             progress: Told of every stage (:mod:`emtraj.progress`): each segment count, NLP
                 build, C compile, start and refinement.
-            derivatives: ``"auto"``, ``"pointwise"``, ``"structured"`` or ``"casadi"``
-                (:func:`emtraj.ocp.options.derivative_mode`).
+            derivatives: ``"auto"`` (the pointwise derivatives on the adaptive B-spline
+                levels, :mod:`emtraj.transcription.pointwise`), ``"structured"`` or
+                ``"casadi"`` (:func:`emtraj.ocp.options.derivative_mode`).
             solver_options: CasADi ``nlpsol`` options merged over emtraj's defaults, e.g.
                 ``{"ipopt": {"max_wall_time": 10.0}}`` (:mod:`emtraj.ocp.options`).
             tolerance: ``"adaptive"`` only: the relative improvement of J below which
@@ -272,6 +273,11 @@ class Planner(OnProblem):
         motors = self.ocp.motors(motors)
         task = self.check_task(start, goal, mu, motors)
         kind = _check_spline(spline)
+        if derivatives == "pointwise":
+            raise SolverOptionError(
+                "derivatives='pointwise' is a mode of one B-spline NLP "
+                "(SplineTranscription.solver); a plan takes it wherever it applies (the "
+                "adaptive levels) with derivatives='auto'")
         derivative_mode(derivatives, check_solver(solver), self.robot.dof)
         if adaptive is not None:
             adaptive.check()

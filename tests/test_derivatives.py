@@ -179,6 +179,14 @@ def test_rows_that_read_other_points_fall_back_to_casadis_derivatives():
     assert runs[0].duration == pytest.approx(runs[1].duration, rel=1e-12)
 
 
+def test_a_plan_takes_pointwise_derivatives_through_auto():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = emtraj.load_robot(ROBOTS / "scara_irccyn")
+    with pytest.raises(emtraj.SolverOptionError, match="with derivatives='auto'"):
+        emtraj.plan(robot, [0.0, 0.5], [0.7, 0.0], mu=0.6, derivatives="pointwise")
+
+
 def test_the_solvers_blas_runs_one_thread_by_default(transcription):
     transcription.solver("ipopt", derivatives="casadi")
     threads = blas_threads()
