@@ -25,6 +25,7 @@ from .adaptive import (
     DEFAULT_MAX_SEGMENTS,
     DEFAULT_TIME_BUDGET,
     DEFAULT_TOLERANCE,
+    SECOND_STAGE_SHARE,
     AdaptiveOptions,
 )
 from .audit import Audit
@@ -168,7 +169,8 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--time-budget",
                       help="--spline adaptive: the plan's wall time in seconds; no refinement "
                            "level or repair starts, and no refined solve runs, past it (at "
-                           "mu = 1 past 85 %% of it: the second stage has the rest) (default "
+                           f"mu = 1 past {100 * (1 - SECOND_STAGE_SHARE):g} %% of it: the second "
+                           "stage has the rest) (default "
                            f"{DEFAULT_TIME_BUDGET:g})")
     plan.add_argument("--solver", default="ipopt", choices=("ipopt", "sqp"),
                       help="IPOPT (default) or CasADi's sqpmethod")
