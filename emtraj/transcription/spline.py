@@ -121,6 +121,7 @@ class SplineTranscription(OnProblem):
         self._solvers: dict[tuple[str, str, str, bool], ca.Function] = {}
         self._deadline = Deadline(1 + self.n_free, self._nlp["g"].shape[0])
         self._g_function: ca.Function | None = None
+        self._pointwise: dict[str, ca.Function] | None = None
         self.build_time = time.perf_counter() - started
         """Seconds spent building the NLP and its solvers' derivatives."""
 
@@ -210,16 +211,14 @@ class SplineTranscription(OnProblem):
         a one-sided difference in every variable (the rows fixed by eq. 13, such as the position
         at t = 0 and T_f, do not change at all, bit for bit).
         """
-        if self._g_function is None:
-            self._g_function = ca.Function("emtraj_g", [self._x, self._p], [self._nlp["g"]])
         p = self.parameters(task, motors)
         x = np.asarray(x, dtype=float)
-        base = np.asarray(self._g_function(x, p)).ravel()
+        base = np.asarray(self._g(x, p)).ravel()
         moved = np.zeros(len(base), dtype=bool)
         for i in range(len(x)):
             step = x.copy()
             step[i] += MOVABLE_STEP * max(1.0, abs(x[i]))
-            moved |= np.asarray(self._g_function(step, p)).ravel() != base
+            moved |= np.asarray(self._g(step, p)).ravel() != base
         return moved
 
     def derivative_functions(self) -> dict[str, ca.Function]:
@@ -246,27 +245,30 @@ class SplineTranscription(OnProblem):
 
     def pointwise_functions(self) -> dict[str, ca.Function]:
         """The pointwise ``hess_lag`` and ``jac_g`` of this NLP
-        (:mod:`emtraj.transcription.pointwise`).
+        (:mod:`emtraj.transcription.pointwise`), built on first use and kept for every solver
+        of it.
         """
-        _, _, p = self._symbols
-        robot = self.robot
-
-        def one_point(duration: ca.MX, kinematics: list[ca.MX]) -> tuple[ca.MX, ca.MX]:
-            # one grid point with a unit quadrature weight (no row reads its time)
-            signals: list[ca.MX] = list(robot.link_torque_rate_function(*kinematics))
-            energy, rows = self._outer(duration, kinematics, signals, p.motors,
-                                       np.array([0.5]), np.array([1.0]))
-            return energy, rows.g()
-
         if not self.pointwise_available:
             raise SolverOptionError("derivatives='pointwise' needs a B-spline family without "
                                     "limits over the whole move; use 'auto'")
-        point_jac, point_hess, m = point_functions(self.ocp, p.vector, p.mu, one_point)
-        assert m * self.n_points == self._nlp["g"].shape[0], "one row per block and point"
-        functions = pointwise_derivatives(self._x, self._p, self._point_inputs, self.weights,
-                                          point_jac, point_hess, m)
-        self._check_pointwise(functions["jac_g"])
-        return functions
+        if self._pointwise is None:
+            _, _, p = self._symbols
+            robot = self.robot
+
+            def one_point(duration: ca.MX, kinematics: list[ca.MX]) -> tuple[ca.MX, ca.MX]:
+                # one grid point with a unit quadrature weight (no row reads its time)
+                signals: list[ca.MX] = list(robot.link_torque_rate_function(*kinematics))
+                energy, rows = self._outer(duration, kinematics, signals, p.motors,
+                                           np.array([0.5]), np.array([1.0]))
+                return energy, rows.g()
+
+            point_jac, point_hess, m = point_functions(self.ocp, p.vector, p.mu, one_point)
+            assert m * self.n_points == self._nlp["g"].shape[0], "one row per block and point"
+            functions = pointwise_derivatives(self._x, self._p, self._point_inputs,
+                                              self.weights, point_jac, point_hess, m)
+            self._check_pointwise(functions["jac_g"])
+            self._pointwise = functions
+        return self._pointwise
 
     def _check_pointwise(self, jac_g: ca.Function) -> None:
         """Raise SolverOptionError unless the pointwise rows are the NLP's at a random point: a
@@ -281,14 +283,18 @@ class SplineTranscription(OnProblem):
         p = self.parameters(Task(start, goal, 0.5))
         x = np.concatenate([[1.0], rng.uniform(np.repeat(lower, self.spline.n_free),
                                                np.repeat(upper, self.spline.n_free))])
-        if self._g_function is None:
-            self._g_function = ca.Function("emtraj_g", [self._x, self._p], [self._nlp["g"]])
         mine = np.asarray(jac_g(x, p)[0]).ravel()
-        nlp = np.asarray(self._g_function(x, p)).ravel()
+        nlp = np.asarray(self._g(x, p)).ravel()
         if not np.allclose(mine, nlp, rtol=1e-9, atol=1e-12 * max(1.0, np.max(np.abs(nlp)))):
             raise SolverOptionError(
                 "derivatives='pointwise': a constraint's rows at a grid point read other grid "
                 "points; use derivatives='auto' or 'casadi'")
+
+    def _g(self, x: np.ndarray, p: np.ndarray) -> ca.DM:
+        """g(x, p), the NLP's rows (its function built on first use)."""
+        if self._g_function is None:
+            self._g_function = ca.Function("emtraj_g", [self._x, self._p], [self._nlp["g"]])
+        return self._g_function(x, p)
 
     def _fallback_derivatives(self) -> dict[str, ca.Function]:
         """What ``derivatives="auto"`` gives an NLP whose rows are not pointwise."""
