@@ -40,7 +40,11 @@ Audit failures within a level are repaired by row-local tightening (``tightening
 only the grid rows next to where a limit was exceeded), each re-solve started from the last
 run's primal and dual point (``warm=True``), and the limits over the whole move (the RMS
 current) join the NLP only when the audit finds them near their bound (``lazy_means``; once
-in, they stay for the finer levels).
+in, they stay for the finer levels). A motor speed exceeded between grid points is repaired by
+bounding that joint's speed on the control points of p'(τ) over the spans that hold the excess
+(:mod:`emtraj.transcription.hull`, exact between grid points; it too stays for the finer
+levels): on a speed-bound move the spline then cruises at the limit instead of under a
+tightened grid.
 
 Minimum time (μ = 1) has many optima: joints that do not set T_f may move anyhow. A second stage
 (:data:`SECOND_STAGE_TOLERANCE`) then keeps T_f within that fraction of the first stage's and
@@ -242,6 +246,9 @@ class RefinementLevel:
     """NLP and solver build time [s] of the level."""
     failure: str = ""
     """Why no plan of the level passed the audit (empty when one did)."""
+    speed_hull: tuple[str, ...] = ()
+    """The joints whose motor-speed limit the level's NLP held on p'(τ)'s control points
+    somewhere (:mod:`emtraj.transcription.hull`)."""
 
 
 def plan_adaptive(
@@ -319,6 +326,7 @@ def plan_adaptive(
         levels.append(RefinementLevel(
             family.segments, outcome.cost, outcome.duration, True,
             outcome.stats.solve_time, outcome.stats.build_time,
+            speed_hull=tuple(planner.robot.joint_names[j] for j in run.speed_hull.joints),
         ))
         previous = best
         if best is None or outcome.cost < best.solution.cost:
@@ -386,13 +394,14 @@ def plan_adaptive(
 def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals: int
              ) -> dict[str, Any]:
     """What the next level's solve takes from the best run so far: its limits over the move
-    (once they joined the NLP they stay) and its multipliers, carried to the new grid
-    (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
+    and its speed hull (once they joined the NLP they stay) and its multipliers, carried to the
+    new grid (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
     carried: on the finer grid the old peaks between points are mostly grid points, and the
     old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
     """
-    problem = planner.family_problem(family, intervals, means=run.means)
-    out: dict[str, Any] = {"lazy_means": not run.means}
+    problem = planner.family_problem(family, intervals, means=run.means,
+                                     speed_hull=run.speed_hull)
+    out: dict[str, Any] = {"lazy_means": not run.means, "speed_hull": run.speed_hull}
     if run.result.lam_x is not None and run.result.lam_g is not None:
         out["multipliers"] = [carried_multipliers(problem, run.problem, run.result.lam_x,
                                                   run.result.lam_g)]
@@ -504,7 +513,8 @@ def _second_stage(
     family = first.spline
     # the same NLP: its row tightening and multipliers hold as they are (the multipliers are
     # those of the minimum-time objective; with them IPOPT stays near the first plan)
-    warm: dict[str, Any] = {"row_scale": first_run.row_scale, "lazy_means": not first_run.means}
+    warm: dict[str, Any] = {"row_scale": first_run.row_scale, "lazy_means": not first_run.means,
+                            "speed_hull": first_run.speed_hull}
     if first_run.result.lam_x is not None and first_run.result.lam_g is not None:
         warm["multipliers"] = [(first_run.result.lam_x, first_run.result.lam_g)]
     try:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -70,7 +71,7 @@ def binding_spans(
     g: np.ndarray,
     lbg: np.ndarray,
     ubg: np.ndarray,
-    times: Mapping[str, np.ndarray],
+    times: Mapping[Any, np.ndarray],
     joint_names: Sequence[str],
     duration: float,
     movable: np.ndarray | None = None,
@@ -85,8 +86,10 @@ def binding_spans(
         lbg: The rows' lower bounds, as solved (tightened bounds included).
         ubg: The rows' upper bounds, as solved.
         times: For each block kind with one row per grid point, the grid times [s] of its
-            rows (e.g. ``{"grid": tau * T_f}``); a block whose kind is missing here, or whose
-            rows do not match, counts as a constraint over the whole move (0 to ``duration``).
+            rows (e.g. ``{"grid": tau * T_f}``), or under (kind, joint index) for one joint's
+            block of that kind (a speed hull's, whose rows differ per joint); a block whose kind
+            is missing here, or whose rows do not match, counts as a constraint over the whole
+            move (0 to ``duration``).
         joint_names: The joints' names, by index.
         duration: T_f [s].
         movable: Per row, whether any free decision variable moves it. A row that none moves
@@ -123,7 +126,7 @@ def binding_spans(
         hits = np.flatnonzero(on_bound & (lam >= MULTIPLIER_TOLERANCE * largest))
         if not len(hits):
             continue
-        grid = times.get(block.kind)
+        grid = _row_times(times, block)
         entry = active.setdefault((block.constraint, block.joint), {})
         for i in hits:
             key = None if grid is None or len(grid) != len(lam) else float(grid[i])
@@ -139,13 +142,21 @@ def binding_spans(
     return tuple(sorted(spans, key=lambda s: (s.t_start, s.constraint, s.joint)))
 
 
-def _all_times(blocks: Sequence[RowBlock], times: Mapping[str, np.ndarray], constraint: str,
+def _all_times(blocks: Sequence[RowBlock], times: Mapping[Any, np.ndarray], constraint: str,
                joint: int) -> np.ndarray:
     """Every grid time of a family and joint's rows, sorted: what "consecutive" refers to."""
-    grids = [times[b.kind] for b in blocks
-             if b.constraint == constraint and b.joint == joint and b.kind in times
-             and len(times[b.kind]) == b.last - b.first]
+    mine = [(b, _row_times(times, b)) for b in blocks
+            if b.constraint == constraint and b.joint == joint]
+    grids = [g for b, g in mine if g is not None and len(g) == b.last - b.first]
     return np.unique(np.concatenate(grids)) if grids else np.zeros(0)
+
+
+def _row_times(times: Mapping[Any, np.ndarray], block: RowBlock) -> np.ndarray | None:
+    """The times [s] of a block's rows: under (kind, joint) when its joint's rows of that
+    kind have their own (a speed hull's), else under its kind (None: none).
+    """
+    own = times.get((block.kind, block.joint))
+    return own if own is not None else times.get(block.kind)
 
 
 def _merge(constraint: str, joint: str, points: Mapping[float | None, tuple[float, float]],

@@ -152,6 +152,15 @@ class BSplineFamily(Spline):
         self.extra_point_matrix = np.zeros((0, self.n_waypoints))
         self.control_point_matrix = self.basis(self.knot_fractions, 0)
         self.condition_number = 1.0
+        # p'(τ) is a B-spline of degree p − 1 on u[1:-1] with control points
+        # d_k = p (c_{k+1} − c_k) / (u_{k+p+1} − u_{k+1}) (de Boor, ch. X)
+        u = self.knot_vector
+        scale = p / (u[p + 1:n + p] - u[1:n])
+        self.derivative_control_matrix = (scale[:, None] * np.diff(np.eye(n), axis=0)
+                                          ) @ expansion
+        """(n_control − 1, n_waypoints): the control points of p'(τ) [per unit of normalised
+        time] from the waypoints; p'(τ) lies in their convex hull, so bounding them bounds the
+        velocity everywhere (q̇ = p'(τ) / T_f)."""
 
     @classmethod
     def uniform(cls, segments: int, degree: int = 5, continuity: int = MIN_CONTINUITY

@@ -30,7 +30,7 @@ from .adaptive import (
 from .audit import Audit, audit_trajectory, constraint_ratios, trajectory_samples
 from .binding import BindingSpan, binding_spans
 from .budget import check_nlp, memory_limit, nlp_bytes
-from .constraints import DEFAULT_CONSTRAINTS, Constraint
+from .constraints import DEFAULT_CONSTRAINTS, Constraint, MotorSpeed
 from .errors import InfeasibleTrajectoryError, SolverOptionError, TaskError
 from .friction import EXACT, FrictionModel
 from .grids import audit_grid, default_intervals
@@ -49,6 +49,8 @@ from .robot import Robot
 from .splines import SPLINE_KINDS, Spline, make_spline
 from .trajectory import Solution, SolverStats
 from .transcription import RawResult, SplineTranscription
+from .transcription.carry import carried_multipliers
+from .transcription.hull import NO_HULL, SpeedHull
 
 #: Segment counts tried when ``segments=None``: the paper's results use at most 7 control points.
 SEGMENT_SEARCH = {"quintic": (2, 3, 4, 5, 6), "cubic": (3, 4, 5, 6, 7)}
@@ -64,6 +66,12 @@ CONVERGED = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCES
 #: audited like a converged plan where the caller allows it (``unfinished=True``).
 UNFINISHED = {"Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "User_Requested_Stop"}
 
+#: Tightenings of a joint's motor speed within one family's repairs after which its next excess
+#: between grid points takes a speed hull (:mod:`emtraj.transcription.hull`): the Panda's 4 rad
+#: base swing 1.867 s with 1 against 1.956 s without a hull; the UR5 base swing 0.6750 s with 1,
+#: 0.681–0.715 s with 0 (its next level's path changes), 0.6745 s without (default plan, 55 s).
+HULL_AFTER_TIGHTENINGS = 1
+
 
 @dataclass(frozen=True)
 class FamilyRun:
@@ -78,6 +86,8 @@ class FamilyRun:
     """The per-row tightening factors of ``problem`` the plan was solved with (None: none)."""
     means: bool
     """Whether ``problem`` holds the limits over the whole move (eq. 14f)."""
+    speed_hull: SpeedHull = NO_HULL
+    """Where ``problem`` holds the motor-speed limit on p'(τ)'s control points."""
 
 
 @dataclass(frozen=True)
@@ -161,10 +171,11 @@ class Planner(OnProblem):
 
     def family_problem(
         self, spline: Spline, intervals_per_segment: int, extra_points: tuple[float, ...] = (),
-        *, means: bool = True,
+        *, means: bool = True, speed_hull: SpeedHull = NO_HULL,
     ) -> SplineTranscription:
         """The NLP for a spline family and grid, built on first use; ``means=False`` leaves the
-        limits over the whole move (eq. 14f) out of it.
+        limits over the whole move (eq. 14f) out of it; ``speed_hull`` says where the motor-speed
+        limit bounds p'(τ)'s control points (a B-spline family).
 
         The paper's uniform families are kept for the next tasks; task-specific NLPs (extra
         grid points, adaptive B-spline families) only the latest :data:`TASK_PROBLEMS`.
@@ -172,18 +183,19 @@ class Planner(OnProblem):
         family = (spline.kind, tuple(spline.knot_fractions.tolist()),
                   tuple(np.atleast_1d(getattr(spline, "continuity", ())).tolist()),
                   spline.degree)
-        key = (family, intervals_per_segment, tuple(extra_points), means)
+        key = (family, intervals_per_segment, tuple(extra_points), means, speed_hull)
         if key not in self._problems:
             label = f"{spline.kind} spline" if spline.kind in SPLINE_KINDS else "B-spline"
             report("nlp", f"building the NLP: {label}, {spline.segments} segments, "
                    f"{intervals_per_segment} intervals per segment"
-                   + (f", {len(extra_points)} extra points" if extra_points else ""))
+                   + (f", {len(extra_points)} extra points" if extra_points else "")
+                   + (f", speed hull on {len(speed_hull.joints)} joints" if speed_hull else ""))
             specific = [k for k in self._problems if k[2] or k[0][0] not in SPLINE_KINDS]
             for old in specific[:max(0, len(specific) - TASK_PROBLEMS + 1)]:
                 del self._problems[old]
             ocp = self.ocp if means else self._instant_ocp
             self._problems[key] = SplineTranscription(
-                ocp, spline, intervals_per_segment, extra_points,
+                ocp, spline, intervals_per_segment, extra_points, speed_hull,
             )
         return self._problems[key]
 
@@ -402,13 +414,19 @@ class Planner(OnProblem):
         row_scale: np.ndarray | None = None,
         deadline: float | None = None,
         unfinished: bool = False,
+        speed_hull: SpeedHull = NO_HULL,
+        hull_after: int | None = HULL_AFTER_TIGHTENINGS,
     ) -> FamilyRun:
         """The best audited plan of one spline family, from the starting guesses, with the NLP
         and solver run it came from.
 
         Every guess is solved; every converged run is audited densely; when none passes, the
         limits the audit found exceeded are tightened on the grid and the two best runs re-solved
-        from where they ended, up to ``max_refinements`` times.
+        from where they ended, up to ``max_refinements`` times. On a B-spline family a motor
+        speed exceeded between grid points again after a tightening (or of a joint with a hull
+        elsewhere) is repaired instead by a speed hull on the spans that hold the excess
+        (:mod:`emtraj.transcription.hull`: exact between the points, so a cruise at the limit
+        needs no more tightening below it).
 
         Args:
             task: The checked task (:meth:`check_task`).
@@ -445,6 +463,12 @@ class Planner(OnProblem):
             unfinished: Audit the last iterate of a run its cap cut short
                 (:data:`UNFINISHED`) like a converged one: a feasible point short of the
                 optimum, which the dense audit accepts or refuses like any plan.
+            speed_hull: Where the motor-speed limit holds on p'(τ)'s control points from the
+                start (a B-spline family; e.g. a coarser level's hull).
+            hull_after: Tightenings of a joint's motor speed in this call after which a new
+                excess between grid points of a B-spline family is repaired by a speed hull (0:
+                at the first excess; None: never, the grid is tightened as for any limit; for
+                comparisons, ``benchmarks/benchmark_speed_hull.py``).
 
         Raises:
             InfeasibleTrajectoryError: No run converged, or none passed the audit after the
@@ -457,9 +481,12 @@ class Planner(OnProblem):
                                "solver_options": solver_options,
                                "duration_bounds": duration_bounds, "deadline": deadline}
         means = not lazy_means
+        hull = speed_hull
+        speed_tightened: dict[int, int] = {}  # tightenings of each joint's motor speed here
         duals = [multipliers[i] if i < len(multipliers) else None for i in range(len(guesses))]
         problem, build_time = self._problem_timed(spline, intervals, (), means, how,
-                                                  warm=any(d is not None for d in duals))
+                                                  warm=any(d is not None for d in duals),
+                                                  speed_hull=hull)
         if row_scale is not None and len(row_scale) != problem.blocks[-1].last:
             raise TaskError(f"row_scale has {len(row_scale)} rows; the NLP has "
                             f"{problem.blocks[-1].last}")
@@ -493,13 +520,17 @@ class Planner(OnProblem):
             )
             if not means and any(c.over_the_move and c.ratio > MEANS_ACTIVE_RATIO
                                  for a in audited for c in a[0].checks):
-                # a limit over the whole move comes near its bound: put it into the NLP
+                # a limit over the whole move comes near its bound: put it into the NLP, and
+                # re-solve from the last runs' primal and dual points (the new rows' duals 0)
                 means = True
-                problem, seconds = self._problem_timed(spline, intervals, (), means, how)
+                problem, seconds = self._problem_timed(spline, intervals, (), means, how,
+                                                       warm=warm, speed_hull=hull)
                 build_time += seconds
                 row_scale = None
                 results = [problem.solve(task, r.duration, r.free_points,
-                                         start_index=r.start_index, **how)
+                                         start_index=r.start_index,
+                                         multipliers=(_warm_duals(r, problem, solved_on)
+                                                      if warm else None), **how)
                            for *_, r in audited[:2]]
                 solved_on = problem
                 statuses.extend(r.status for r in results)
@@ -525,6 +556,26 @@ class Planner(OnProblem):
             report("refine", f"{spline.segments} segments: refinement {refinements} of at most "
                    f"{max_refinements} ({worst.constraint} of joint '{worst.joint}' exceeded by "
                    f"{100 * (worst.ratio - 1):.2f} % between grid points)")
+            # a joint's motor speed exceeded again after a tightening, or under a hull elsewhere,
+            # takes the hull where it is exceeded (module docstring of transcription.hull)
+            speed = {self.robot.joint_names.index(c.joint) for c in audit.violations
+                     if c.constraint == MotorSpeed.name and not c.over_the_move}
+            due = {j for j in speed if hull_after is not None and (
+                j in hull.joints or speed_tightened.get(j, 0) >= hull_after)}
+            wider = _widened_hull(problem, audited[0][2], audited[0][3].duration, motors, due)
+            changed = {j for j, _, _ in set(wider.intervals) ^ set(hull.intervals)}
+            for j in speed - changed:
+                speed_tightened[j] = speed_tightened.get(j, 0) + 1
+            if wider != hull:
+                # the motor speed exceeded between grid points on a B-spline: bound it on the
+                # control points of p'(τ) instead; the re-solves start from the last runs' primal
+                # (and dual, carried to the new rows) points
+                old, hull = problem, wider
+                problem, seconds = self._problem_timed(spline, intervals, problem.extra_points,
+                                                       means, how, warm=warm, speed_hull=hull)
+                build_time += seconds
+                if row_scale is not None:
+                    row_scale = _rows_carried(row_scale, old, problem)
             if tightening == "local":
                 scale = self._local_scale(problem, audited[0][2], audited[0][3].duration,
                                           motors)
@@ -535,15 +586,18 @@ class Planner(OnProblem):
                 # such rounds also add grid points where they were exceeded (a new NLP).
                 for check in audit.violations:
                     key = (check.constraint, self.robot.joint_names.index(check.joint))
+                    if key[0] == MotorSpeed.name and key[1] in changed:
+                        continue  # the hull repairs it
                     backoff[key] = backoff.get(key, 1.0) * (1.0 - BACKOFF_MARGIN) / check.ratio
                 if refinements % REFINE_AFTER == 0:
                     extra = _points_near_violations(audit, problem, audited[0][3].duration)
-                    problem, seconds = self._problem_timed(spline, intervals, extra, means, how)
+                    problem, seconds = self._problem_timed(spline, intervals, extra, means, how,
+                                                           speed_hull=hull)
                     build_time += seconds
             results = [
                 problem.solve(task, r.duration, r.free_points, start_index=r.start_index,
                               backoff=backoff, row_scale=row_scale,
-                              multipliers=_duals(r) if warm and problem is solved_on else None,
+                              multipliers=_warm_duals(r, problem, solved_on) if warm else None,
                               **how)
                 for *_, r in audited[:2]
             ]
@@ -564,7 +618,7 @@ class Planner(OnProblem):
             constraints=self.constraints, binding=_binding(problem, result, task, motors),
             family=spline if spline.kind not in SPLINE_KINDS else None,
         )
-        return FamilyRun(solution, problem, result, row_scale, means)
+        return FamilyRun(solution, problem, result, row_scale, means, hull)
 
     def _local_scale(
         self, problem: SplineTranscription, kinematics: dict[str, np.ndarray], duration: float,
@@ -580,13 +634,14 @@ class Planner(OnProblem):
 
     def _problem_timed(
         self, spline: Spline, intervals: int, extra: tuple[float, ...], means: bool,
-        how: Mapping[str, Any], warm: bool = False,
+        how: Mapping[str, Any], warm: bool = False, speed_hull: SpeedHull = NO_HULL,
     ) -> tuple[SplineTranscription, float]:
         """The problem with its (warm-start) solver, and the seconds spent building them now
         (0 if cached).
         """
         started = time.perf_counter()
-        problem = self.family_problem(spline, intervals, extra, means=means)
+        problem = self.family_problem(spline, intervals, extra, means=means,
+                                      speed_hull=speed_hull)
         problem.solver(how["method"], derivatives=how["derivatives"],
                        options=how["solver_options"], warm=warm)
         return problem, time.perf_counter() - started
@@ -666,6 +721,53 @@ def _points_near_violations(
     return tuple(sorted(extra))
 
 
+def _widened_hull(problem: SplineTranscription, kinematics: dict[str, np.ndarray],
+                  duration: float, motors: MotorParameters, joints: set[int]) -> SpeedHull:
+    """``problem``'s speed hull and, on a B-spline family with the motor-speed limit, every
+    span where the dense audit's kinematics exceed the motor speed (eq. 14b) of one of
+    ``joints`` by more than half its tolerance (as :func:`~emtraj.ocp.local_tightening` counts
+    an excess).
+    """
+    hull = problem.speed_hull
+    speed = [c for c in problem.constraints if isinstance(c, MotorSpeed)]
+    if problem.spline.kind in SPLINE_KINDS or not speed:
+        return hull
+    ratio = np.abs(np.asarray(kinematics["qd"]) * np.asarray(motors.gear_ratio)
+                   / np.asarray(motors.max_motor_speed))
+    tau = np.asarray(kinematics["t"]) / duration
+    for joint in sorted(joints):
+        over = ratio[:, joint] > 1.0 + 0.5 * speed[0].tolerance
+        if np.any(over):
+            hull = hull.widened(problem.spline.knot_fractions, joint, tau[over])
+    return hull
+
+
+def _rows_carried(row_scale: np.ndarray, old: SplineTranscription,
+                  new: SplineTranscription) -> np.ndarray:
+    """An old NLP's row tightening on a new NLP of the same grid whose hull rows differ (the
+    grid rows come first in both; hull rows start untightened).
+    """
+    scale = np.ones(new.blocks[-1].last)
+    first = [b.first for b in old.blocks if b.kind == "hull"]
+    grid_rows = first[0] if first else old.blocks[-1].last
+    scale[:grid_rows] = row_scale[:grid_rows]
+    return scale
+
+
+def _warm_duals(result: RawResult, problem: SplineTranscription,
+                solved_on: SplineTranscription) -> tuple[np.ndarray, np.ndarray] | None:
+    """A run's multipliers for the next run on ``problem``: as they are on the NLP it ran on,
+    carried to its rows on an NLP of the same grid with other hull rows, none after new grid
+    points.
+    """
+    duals = _duals(result)
+    if duals is None or problem is solved_on:
+        return duals
+    if problem.n_points != solved_on.n_points or problem.extra_points != solved_on.extra_points:
+        return None
+    return carried_multipliers(problem, solved_on, *duals)
+
+
 def _duals(result: RawResult) -> tuple[np.ndarray, np.ndarray] | None:
     """A run's (lam_x, lam_g), to warm-start the next run of the same NLP (None if absent)."""
     if result.lam_x is None or result.lam_g is None:
@@ -682,7 +784,7 @@ def _binding(problem: SplineTranscription, result: RawResult, task: Task,
         return ()
     return binding_spans(
         problem.blocks, result.lam_g, result.g, *result.bounds,
-        {"grid": problem.tau * result.duration}, problem.robot.joint_names, result.duration,
+        problem.row_times(result.duration), problem.robot.joint_names, result.duration,
         movable=problem.movable_rows(task, motors, result.x),
     )
 

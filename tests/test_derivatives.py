@@ -210,3 +210,24 @@ def test_the_derivative_modes_and_their_rule():
         derivative_mode("structured", "sqp", 6)
     with pytest.raises(ValueError, match="unknown derivatives 'exact'; use 'auto', 'pointwise'"):
         derivative_mode("exact", "ipopt", 6)
+
+
+def test_movable_rows_from_the_pointwise_jacobian_agree_with_a_difference():
+    """The rows a decision variable moves (for the binding spans): one pointwise Jacobian
+    evaluation against a one-sided difference in every variable. They agree but at the last
+    grid point, where the rest-to-rest end (eq. 13) fixes the speed and the rows differ by
+    round-off only: the difference sees its 1e-17 changes, the Jacobian's threshold not."""
+    nlp = pointwise_case("scara_irccyn", [0.0, 0.1, 0.15, 0.4, 0.42, 0.7, 1.0])
+    nlp.pointwise_functions()
+    x, p, _, _ = random_point(nlp, 5)
+    task = Task(np.zeros(2), np.ones(2), 1.0)
+    mine = nlp.movable_rows(task, None, x)
+    reference = nlp.movable_rows(task, None, x, difference=True)
+    differ = np.flatnonzero(mine != reference)
+    last = {b.last - 1 for b in nlp.blocks if b.last - b.first == nlp.n_points}
+    assert set(differ.tolist()) <= last
+    # the position rows at both ends are fixed by eq. (13): unmovable for both
+    position = next(b for b in nlp.blocks if b.constraint == "position" and b.joint == 0)
+    assert not mine[position.first] and not mine[position.last - 1]
+    assert not reference[position.first] and not reference[position.last - 1]
+    assert mine.sum() > 0.9 * mine.size

@@ -7,9 +7,10 @@ the SCARA); started from a primal *and* dual point it stays near the old optimum
 the two NLPs are the same constraints of eq. (14) on two grids (:class:`~emtraj.ocp.RowBlock`
 of ``kind == "grid"``, one row per grid point), so a row's multiplier is carried as a mass per
 unit of normalised time: the old rows' multipliers are spread over their cells (half-way to
-their neighbours) and each new row takes what falls in its own cell. The limits over the whole
-move (one row) keep theirs; the bound multiplier of T_f is kept, those of the control points
-(which the knot insertion mixes) start at 0.
+their neighbours) and each new row takes what falls in its own cell; the rows of a speed hull
+(:mod:`emtraj.transcription.hull`: one per control point of p'(τ)) likewise, placed at their
+Greville abscissae. The limits over the whole move (one row) keep theirs; the bound multiplier
+of T_f is kept, those of the control points (which the knot insertion mixes) start at 0.
 """
 
 from __future__ import annotations
@@ -38,8 +39,16 @@ def carried_multipliers(
             old.n_points
         ):
             new_lam_g[mine.first:mine.last] = _redistributed(old.tau, old_values, new.tau)
+        elif mine.kind == "hull" and size == new.hull_tau(mine.joint).size and (
+            other.last - other.first == old.hull_tau(other.joint).size
+        ):
+            new_lam_g[mine.first:mine.last] = _redistributed(old.hull_tau(other.joint),
+                                                             old_values, new.hull_tau(mine.joint))
         elif size == other.last - other.first:
             new_lam_g[mine.first:mine.last] = old_values
+    # rows the new NLP leaves unbounded (grid rows of the motor speed under a hull) hold none
+    bounds = new.bounds()
+    new_lam_g[np.isinf(bounds["lbg"]) & np.isinf(bounds["ubg"])] = 0.0
     new_lam_x = np.zeros(1 + new.n_free)
     new_lam_x[0] = lam_x[0]
     return new_lam_x, new_lam_g

@@ -15,7 +15,9 @@ point-major rows to the NLP's block-major rows. The point function and its dense
 a refined level costs no symbolic differentiation at all, and CasADi's colouring of the whole
 NLP (whose cost grows with the spans) is not needed. Rows over the whole move (the RMS current,
 eq. 14f) couple every point; an NLP with them keeps CasADi's or the structured derivatives
-(:func:`pointwise_available`).
+(:func:`pointwise_available`). The rows of a speed hull (:mod:`emtraj.transcription.hull`,
+after the grid's, linear in the control points over T_f) are differentiated by CasADi as they
+are.
 """
 
 from __future__ import annotations
@@ -72,10 +74,12 @@ def point_functions(
 
 def pointwise_derivatives(
     x: ca.MX, p: ca.MX, inputs: ca.MX, weights: np.ndarray, point_jac: ca.Function,
-    point_hess: ca.Function, rows_per_point: int,
+    point_hess: ca.Function, rows_per_point: int, extra: ca.MX | None = None,
 ) -> dict[str, ca.Function]:
     """IPOPT's ``hess_lag`` and ``jac_g`` of an NLP in x with parameters p whose rows are, block
-    by block (each block one row per grid point), the point function's rows at every point.
+    by block (each block one row per grid point), the point function's rows at every point,
+    then the rows ``extra`` (a few simple rows of x and p, such as a speed hull's, which
+    CasADi differentiates as they are).
 
     Args:
         x: The decision variables.
@@ -85,6 +89,7 @@ def pointwise_derivatives(
         point_jac: See :func:`point_functions`.
         point_hess: See :func:`point_functions`.
         rows_per_point: Rows of g per grid point (m); g has m blocks of n_points rows.
+        extra: The rows after them (None: none).
     """
     nu, n_pts = int(inputs.shape[0]), int(inputs.shape[1])
     m = rows_per_point
@@ -101,7 +106,8 @@ def pointwise_derivatives(
     hess_map = point_hess.map(n_pts, "serial")
 
     xs, ps = ca.MX.sym("x", x.shape[0]), ca.MX.sym("p", p.shape[0])
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", m * n_pts)
+    n_rows = m * n_pts + (0 if extra is None else int(extra.shape[0]))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_rows)
     u_fn = ca.Function("point_inputs", [x, p], [inputs])
     u_now = u_fn(xs, ps)
     g_points, jac_points = jac_map(u_now, ps)  # (m, n_pts), (m, n_pts·nu)
@@ -109,11 +115,20 @@ def pointwise_derivatives(
     jac = ca.mtimes(permutation, ca.mtimes(jac_diag, e_dm))
     g = ca.vec(g_points.T)
     # λ_k: the rows of point k, one per block
-    lam_points = ca.reshape(lam_g, n_pts, m).T
+    lam_points = ca.reshape(lam_g[:m * n_pts], n_pts, m).T
     a = lam_f * ca.DM(np.asarray(weights, dtype=float)).T
     hess_points = hess_map(u_now, ps, a, lam_points)  # (nu, n_pts·nu)
     hess_diag = ca.sparsity_cast(hess_points, ca.diagcat(*[hess_block] * n_pts))
     hessian = ca.mtimes([e_dm.T, hess_diag, e_dm])
+    if extra is not None and extra.shape[0] > 0:
+        n_extra = int(extra.shape[0])
+        lam_extra = ca.MX.sym("lam_extra", n_extra)
+        rows_fn = ca.Function("extra_rows", [x, p], [extra, ca.jacobian(extra, x)])
+        hess_fn = ca.Function("extra_hessian", [x, p, lam_extra],
+                              [ca.hessian(ca.dot(lam_extra, extra), x)[0]])
+        g_extra, jac_extra = rows_fn(xs, ps)
+        g, jac = ca.vertcat(g, g_extra), ca.vertcat(jac, jac_extra)
+        hessian = hessian + hess_fn(xs, ps, lam_g[m * n_pts:])
     hess_lag = ca.Function("nlp_hess_l", [xs, ps, lam_f, lam_g], [ca.triu(hessian)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
     jac_g = ca.Function("nlp_jac_g", [xs, ps], [g, jac], ["x", "p"], ["g", "jac_g_x"])

@@ -9,7 +9,9 @@ With knots t_k = T·s_k the spline is q(t) = p(t/T), where p is linear in the co
 does not depend on T, so q⁽ᵏ⁾ at the grid is a constant matrix times the control points divided by
 T^k: the NLP evaluates the splines exactly, and only the dynamics are nonlinear. The constraints
 hold on the grid of :func:`~emtraj.grids.spline_grid`, the electrical term of eq. (12) is
-integrated with its Simpson weights.
+integrated with its Simpson weights; on a B-spline family the motor-speed limit may also hold on
+the control points of p'(τ) where the audit found it exceeded between grid points (its
+:class:`~emtraj.transcription.hull.SpeedHull`).
 """
 
 from __future__ import annotations
@@ -22,10 +24,11 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.sparse import csc_matrix
+from scipy.sparse import csc_matrix, diags
 
 from .. import interrupt
-from ..constraints import DEFAULT_CONSTRAINTS, Constraint
+from ..bspline import BSplineFamily
+from ..constraints import DEFAULT_CONSTRAINTS, Constraint, MotorSpeed
 from ..errors import SolverOptionError
 from ..grids import spline_grid
 from ..motors import MotorParameters
@@ -53,11 +56,18 @@ from ..signals import assemble_signals
 from ..splines import SPLINE_KINDS, Spline
 from ..threads import limit_solver_threads
 from .deadline import Deadline
+from .hull import HullBasis, SpeedHull
 from .pointwise import point_functions, pointwise_derivatives
 from .structured import structured_derivatives
 
 #: The relative step of :meth:`SplineTranscription.movable_rows` [-].
 MOVABLE_STEP = 1e-6
+
+#: A row's derivative per unit relative change of a variable [-] at or below which
+#: :meth:`SplineTranscription.movable_rows` takes it for round-off: the rows fixed by eq. (13)
+#: at t = T_f have derivatives of 1e-14 from sums of basis values, which a difference of
+#: :data:`MOVABLE_STEP` does not see at all; a limit that binds moves by 1e-3 or more.
+MOVABLE_DERIVATIVE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -97,7 +107,7 @@ class SplineTranscription(OnProblem):
 
     def __init__(
         self, ocp: OptimalControlProblem, spline: Spline, intervals_per_segment: int = 8,
-        extra_points: Sequence[float] = (),
+        extra_points: Sequence[float] = (), speed_hull: SpeedHull | None = None,
     ):
         """Build the NLP.
 
@@ -108,12 +118,20 @@ class SplineTranscription(OnProblem):
             extra_points: Further grid points in normalised time [0, 1], where an audit found a
                 limit exceeded between grid points; they constrain but carry no quadrature
                 weight.
+            speed_hull: Where the motor-speed limit (eq. 14b) bounds the control points of
+                p'(τ) instead of the grid points (:mod:`emtraj.transcription.hull`; a
+                B-spline family whose audit found that limit exceeded between grid points).
         """
         started = time.perf_counter()
         self.ocp = ocp
         self.spline = spline
         self.intervals_per_segment = int(intervals_per_segment)
         self.extra_points = tuple(float(e) for e in extra_points)
+        self.speed_hull = SpeedHull.checked(
+            speed_hull, ocp.robot.dof, isinstance(spline, BSplineFamily),
+            any(isinstance(c, MotorSpeed) for c in ocp.constraints))
+        self._hull_basis = (HullBasis.of(spline)
+                            if self.speed_hull and isinstance(spline, BSplineFamily) else None)
         self.tau, self.weights = spline_grid(spline, self.intervals_per_segment, self.extra_points)
         self.bases = [self.spline.basis(self.tau, k) for k in range(4)]
         self.layout = ocp.layout(ends_as_parameters=True)
@@ -171,6 +189,11 @@ class SplineTranscription(OnProblem):
         signals: list[ca.MX] = list(dynamics(q, qd, qdd, qddd))
         kinematics = [q, qd, qdd, qddd]
         energy, rows = self._outer(duration, kinematics, signals, p.motors)
+        self._waypoints = waypoints
+        hull = RowBuilder()
+        self._hull_rows(hull, duration, p.motors)
+        self._hull_g = hull.g() if hull.blocks else None  # alone: cheap to differentiate
+        self._hull_rows(rows, duration, p.motors)
         cost = objective(p.mu, duration, energy)
 
         self._x = ca.vertcat(duration, free)
@@ -178,6 +201,17 @@ class SplineTranscription(OnProblem):
         self._nlp = {"x": self._x, "p": self._p, "f": cost, "g": ca.densify(rows.g())}
         self._lbg, self._ubg = rows.bounds()
         self._blocks = rows.blocks
+        for block in self._blocks:
+            if block.kind == "grid" and block.constraint == MotorSpeed.name:
+                # where the hull holds them, the grid rows stay (one row per point and block,
+                # for the pointwise derivatives) but unbounded, else a cruise at the limit
+                # makes them and the hull rows active together, linearly dependent, and
+                # IPOPT's steps blow up (Panda base swing, 20 spans: dual infeasibility 1e8
+                # in 12 iterations)
+                held = block.first + np.flatnonzero(self.speed_hull.covers(block.joint,
+                                                                           self.tau))
+                self._lbg[held] = -np.inf
+                self._ubg[held] = np.inf
         self._kinematics = ca.vertcat(*kinematics)
         self._symbols = (duration, kinematics, p)
         # u_k = (T_f, y_k) at every point, for the pointwise derivatives
@@ -205,14 +239,57 @@ class SplineTranscription(OnProblem):
         rows.add_constraints(self.constraints, samples, "grid")
         return electrical_energy(samples), rows
 
-    def movable_rows(self, task: Task, motors: MotorParameters | None, x: np.ndarray
-                     ) -> np.ndarray:
+    def _hull_rows(self, rows: RowBuilder, duration: Any, motors: MotorParameters) -> None:
+        """The motor-speed limit (eq. 14b) on the control points d_k of p'(τ) where
+        :attr:`speed_hull` says (:mod:`emtraj.transcription.hull`): N·d_k / (T_f q̄̇_m) in
+        [−1, 1], one block per joint, linear in the waypoints over T_f.
+        """
+        if self._hull_basis is None:
+            return
+        scale = motors.gear_ratio / motors.max_motor_speed
+        for j in self.speed_hull.joints:
+            matrix, _ = self.speed_hull.rows(self._hull_basis, j)
+            if not matrix.shape[0]:
+                continue
+            d = ca.mtimes(ca.DM(matrix), self._waypoints[:, j])
+            rows.add(d * scale[j] / duration, -1.0, 1.0, "hull", constraint=MotorSpeed.name,
+                     joint=j)
+
+    def hull_tau(self, joint: int) -> np.ndarray:
+        """Normalised times of a joint's speed-hull rows: their control points' Greville
+        abscissae (empty without a hull there).
+        """
+        if self._hull_basis is None:
+            return np.zeros(0)
+        return self.speed_hull.rows(self._hull_basis, joint)[1]
+
+    def row_times(self, duration: float) -> dict[Any, np.ndarray]:
+        """The times [s] of the rows of each block kind with one row per point, and of each
+        joint's hull rows under ``("hull", joint)`` (for :func:`emtraj.binding.binding_spans`).
+        """
+        times: dict[Any, np.ndarray] = {"grid": self.tau * duration}
+        for j in self.speed_hull.joints:
+            times[("hull", j)] = self.hull_tau(j) * duration
+        return times
+
+    def movable_rows(self, task: Task, motors: MotorParameters | None, x: np.ndarray,
+                     *, difference: bool = False) -> np.ndarray:
         """Per row of g, whether a decision variable moves it at ``x`` = [T_f, free points]:
-        a one-sided difference in every variable (the rows fixed by eq. 13, such as the position
-        at t = 0 and T_f, do not change at all, bit for bit).
+        a row of the pointwise Jacobian with a non-zero entry, when this NLP has those
+        derivatives (one evaluation), else (or with ``difference``) a one-sided difference in
+        every variable (one evaluation of g per variable: 3 s on the Panda at 35 spans). The
+        rows fixed by eq. (13), such as the position at t = 0 and T_f, do not change at all,
+        bit for bit, and their derivatives are exactly 0.
         """
         p = self.parameters(task, motors)
         x = np.asarray(x, dtype=float)
+        if self._pointwise is not None and not difference:
+            jac = self._pointwise["jac_g"](x, p)[1].sparse().tocsc()
+            # a row's change per unit relative change of each variable (rows are ratios)
+            jac = (jac @ diags(np.maximum(1.0, np.abs(x)))).tocsr()
+            jac.data[np.abs(jac.data) <= MOVABLE_DERIVATIVE] = 0.0
+            jac.eliminate_zeros()
+            return np.diff(jac.indptr) > 0
         base = np.asarray(self._g(x, p)).ravel()
         moved = np.zeros(len(base), dtype=bool)
         for i in range(len(x)):
@@ -229,6 +306,7 @@ class SplineTranscription(OnProblem):
 
         def outer(signals: Sequence[ca.MX]) -> tuple[ca.MX, ca.MX]:
             energy, rows = self._outer(duration, kinematics, signals, p.motors)
+            self._hull_rows(rows, duration, p.motors)
             return objective(p.mu, duration, energy), rows.g()
 
         return structured_derivatives(self.robot, self._x, self._p, self._kinematics, outer)
@@ -237,11 +315,13 @@ class SplineTranscription(OnProblem):
     def pointwise_available(self) -> bool:
         """Whether :meth:`pointwise_functions` applies: a family whose control points act
         locally (a B-spline) and every row one grid point's (no limit over the whole move:
-        every block has one row per point).
+        every grid block has one row per point), but for the speed hull's rows after them.
         """
+        grid = [b for b in self._blocks if b.kind == "grid"]
         return (self.spline.kind not in SPLINE_KINDS
                 and not any(c.over_the_move for c in self.constraints)
-                and all(b.last - b.first == self.n_points for b in self._blocks))
+                and all(b.last - b.first == self.n_points for b in grid)
+                and all(b.kind == "hull" for b in self._blocks[len(grid):]))
 
     def pointwise_functions(self) -> dict[str, ca.Function]:
         """The pointwise ``hess_lag`` and ``jac_g`` of this NLP
@@ -263,9 +343,12 @@ class SplineTranscription(OnProblem):
                 return energy, rows.g()
 
             point_jac, point_hess, m = point_functions(self.ocp, p.vector, p.mu, one_point)
-            assert m * self.n_points == self._nlp["g"].shape[0], "one row per block and point"
+            assert m * self.n_points + sum(self.hull_tau(j).size for j in self.speed_hull.joints
+                                           ) == self._nlp["g"].shape[0], (
+                "one row per grid block and point, then the hull's")
             functions = pointwise_derivatives(self._x, self._p, self._point_inputs,
-                                              self.weights, point_jac, point_hess, m)
+                                              self.weights, point_jac, point_hess, m,
+                                              self._hull_g)
             self._check_pointwise(functions["jac_g"])
             self._pointwise = functions
         return self._pointwise
