@@ -132,18 +132,33 @@ def test_pointwise_jacobian_and_hessian_equal_casadis(robot_folder, breakpoints,
                             lam_g)
 
 
+class RootMeanSpeed(emtraj.Constraint):
+    """A user's limit over the whole move stated as a root of a mean (not a mean itself): its
+    row couples every grid point through the square root."""
+
+    name = "root_mean_speed"
+    over_the_move = True
+    lower = 0.0
+
+    def ratio(self, s):
+        return s.sqrt(s.mean(s.qd * s.qd)) / s.per_joint_row(s.motors.max_motor_speed)
+
+
 def test_pointwise_derivatives_apply_to_local_rows_only(transcription):
-    # the paper's quintic: every segment depends on every waypoint; the RMS rows couple every
-    # grid point
+    # the paper's quintic: every segment depends on every waypoint
     assert not transcription.pointwise_available
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         robot = emtraj.load_robot(ROBOTS / "scara_irccyn")
     family = BSplineFamily.uniform(4, 5, 2)
+    # the RMS current is a mean (squared, eq. 14f); a root of a mean over the move is not
     with_rms = emtraj.SplineTranscription(emtraj.OptimalControlProblem(robot), family, 4)
-    assert not with_rms.pointwise_available
+    assert with_rms.pointwise_available
+    rooted = emtraj.SplineTranscription(
+        emtraj.OptimalControlProblem(robot, INSTANT + (RootMeanSpeed(),)), family, 4)
+    assert not rooted.pointwise_available
     with pytest.raises(emtraj.SolverOptionError, match="derivatives='pointwise' needs a B-spline"):
-        with_rms.solver("ipopt", derivatives="pointwise")
+        rooted.solver("ipopt", derivatives="pointwise")
 
 
 class NeighbourSpeed(emtraj.Constraint):
@@ -231,3 +246,22 @@ def test_movable_rows_from_the_pointwise_jacobian_agree_with_a_difference():
     assert not mine[position.first] and not mine[position.last - 1]
     assert not reference[position.first] and not reference[position.last - 1]
     assert mine.sum() > 0.9 * mine.size
+
+
+@pytest.mark.parametrize("robot_folder, seed", [("scara_irccyn", 8), ("ur5", 9)])
+def test_pointwise_derivatives_take_the_rms_rows_as_sums(robot_folder, seed):
+    """With the RMS current (eq. 14f) in the NLP, as mean(I²)/Ī_c² <= 1: its rows are the
+    quadrature sums of one value per point, and the pointwise Jacobian and Hessian stay equal
+    to CasADi's (uneven spans, an audit point of zero weight)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = emtraj.load_robot(ROBOTS / robot_folder)
+    ocp = emtraj.OptimalControlProblem(robot)  # every default constraint, the RMS current too
+    family = BSplineFamily(5, np.array([0.0, 0.1, 0.15, 0.4, 0.42, 0.7, 1.0]), 2)
+    nlp = emtraj.SplineTranscription(ocp, family, 4, (0.3,))
+    rms = [b for b in nlp.blocks if b.constraint == "rms_current"]
+    assert len(rms) == robot.dof and all(b.last - b.first == 1 for b in rms)
+    assert nlp.pointwise_available
+    assert derivative_mode("auto", "ipopt", robot.dof, pointwise=True) == "pointwise"
+    x, p, lam_f, lam_g = random_point(nlp, seed)
+    assert_equal_to_casadis(nlp.pointwise_functions(), nlp, x, p, lam_f, lam_g)

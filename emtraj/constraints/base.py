@@ -155,6 +155,13 @@ class Constraint(ABC):
     upper: float = 1.0
     #: The audit passes a ratio up to 1 + this [-].
     tolerance: float = FEASIBILITY_TOLERANCE
+    #: True when the limit (over the whole move) can be stated as a mean of one value per grid
+    #: point (:meth:`mean_rows`, a quadrature sum), whose derivatives come point by point
+    #: (:mod:`emtraj.transcription.pointwise`).
+    quadrature_row: bool = False
+    #: :meth:`mean_rows` states the ratio to this power; a tightening of the ratio by a factor
+    #: scales those rows' bounds by the factor to it.
+    row_power: int = 1
 
     @property
     def title(self) -> str:
@@ -177,6 +184,12 @@ class Constraint(ABC):
         [lo, hi] keeps hi <= upper and lo >= lower as two one-sided rows instead.
         """
         return [(self.ratio(s), self.lower, self.upper)]
+
+    def mean_rows(self, s: Samples) -> list[tuple[Any, float, float]]:
+        """The NLP rows as means of one value per grid point (:attr:`quadrature_row`), the
+        ratio to :attr:`row_power`: for a transcription whose derivatives come point by point.
+        """
+        raise NotImplementedError(f"{self.name}: no mean form (quadrature_row is False)")
 
     def applies_to(self, s: Samples) -> np.ndarray:
         """Which joints the constraint binds, shape (n_joints,) of bool (default: every joint)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from .base import Constraint, Samples
@@ -21,9 +22,21 @@ class RMSCurrent(Constraint):
     formula = "I_rms / Ī_c"
     over_the_move = True
     lower = 0.0
+    row_power = 2
+    quadrature_row = True
 
     def ratio(self, s: Samples) -> Any:
         """See :meth:`Constraint.ratio`."""
         return s.sqrt(s.mean(s.current * s.current)) / s.per_joint_row(
             s.motors.continuous_current
         )
+
+    def mean_rows(self, s: Samples) -> list[tuple[Any, float, float]]:
+        """The ratio squared, mean(I²) / Ī_c² <= 1, a mean of one value per grid point
+        (:attr:`quadrature_row`): no square root over the sum, whose Hessian would couple every
+        control point of the move (a dense rank-one term per joint). No lower bound: a mean of
+        squares is never negative, and a bound at 0 on a row near 0 (a generous Ī_c) would put
+        IPOPT's barrier on it.
+        """
+        continuous = s.per_joint_row(s.motors.continuous_current)
+        return [(s.mean(s.current * s.current) / (continuous * continuous), -math.inf, 1.0)]

@@ -33,6 +33,8 @@ class RowBlock:
     constraint: str = ""
     joint: int = -1
     width: int = 1
+    power: int = 1
+    """The row is its constraint's ratio to this power (:attr:`Constraint.row_power`)."""
 
 
 @dataclass
@@ -46,26 +48,31 @@ class RowBuilder:
     size: int = 0
 
     def add(self, expression: Any, lower: float, upper: float, kind: str, *,
-            constraint: str = "", joint: int = -1, width: int = 1) -> None:
+            constraint: str = "", joint: int = -1, width: int = 1, power: int = 1) -> None:
         """Append the column ``expression`` with constant bounds [lower, upper]."""
         n = int(expression.shape[0])
         self.rows.append(expression)
         self.lower.append(np.full(n, float(lower)))
         self.upper.append(np.full(n, float(upper)))
-        self.blocks.append(RowBlock(kind, self.size, self.size + n, constraint, joint, width))
+        self.blocks.append(RowBlock(kind, self.size, self.size + n, constraint, joint, width,
+                                    power))
         self.size += n
 
     def add_constraints(
         self, constraints: Sequence[Constraint], samples: Samples, kind: str, *,
         move_kind: str | None = None, keep: Callable[[Constraint, Any], bool] | None = None,
+        means: bool = False,
     ) -> None:
         """The rows of every constraint object at the samples' grid, joint by joint.
 
         ``move_kind`` is the kind of constraints over the whole move (default ``kind``);
-        ``keep(constraint, row)`` may leave a row out.
+        ``keep(constraint, row)`` may leave a row out; with ``means`` a limit over the move that
+        has a mean form (:attr:`Constraint.quadrature_row`) takes it
+        (:meth:`Constraint.mean_rows`).
         """
         for c in constraints:
-            triples = c.rows(samples)
+            mean = means and c.over_the_move and c.quadrature_row
+            triples = c.mean_rows(samples) if mean else c.rows(samples)
             for j in np.flatnonzero(c.applies_to(samples)):
                 for ratio, lower, upper in triples:
                     row = ratio[:, int(j)]
@@ -73,7 +80,8 @@ class RowBuilder:
                         continue
                     self.add(row, lower, upper,
                              (move_kind or kind) if c.over_the_move else kind,
-                             constraint=c.name, joint=int(j))
+                             constraint=c.name, joint=int(j),
+                             power=c.row_power if mean else 1)
 
     def g(self) -> Any:
         """Every row, stacked."""
@@ -88,10 +96,12 @@ def tightened(
     blocks: Sequence[RowBlock], lbg: np.ndarray, ubg: np.ndarray,
     backoff: dict[tuple[str, int], float],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The bounds with every (constraint name, joint index) in ``backoff`` scaled by its factor."""
+    """The bounds with every (constraint name, joint index) in ``backoff`` scaled by its factor
+    (a factor on the ratio: to the block's :attr:`~RowBlock.power` on its rows).
+    """
     lbg, ubg = lbg.copy(), ubg.copy()
     for block in blocks:
-        factor = backoff.get((block.constraint, block.joint), 1.0)
+        factor = backoff.get((block.constraint, block.joint), 1.0) ** block.power
         lbg[block.first:block.last] *= factor
         ubg[block.first:block.last] *= factor
     return lbg, ubg
@@ -111,10 +121,11 @@ def local_tightening(
     time, one row per point) are scaled by ``(1 - margin) / ratio²`` where ``ratio`` is the
     largest ratio the audit found at ``dense`` points (normalised time) between a row's two
     neighbouring grid points, and exceeds ``1 + tolerance / 2``; a one-row block (a limit over
-    the whole move, the RMS current) by its audited ratio. ``ratios`` maps a constraint's name
-    to its audited |ratio| (n_dense, n_joints), or (1, n_joints) over the move. The square
-    overshoots the ratio found, so that a peak whose height moves with the bound is caught in
-    fewer re-solves.
+    the whole move, the RMS current) by its audited ratio (each factor to the block's
+    :attr:`~RowBlock.power`: a row that is the ratio squared takes the factor squared).
+    ``ratios`` maps a constraint's name to its audited |ratio| (n_dense, n_joints), or
+    (1, n_joints) over the move. The square overshoots the ratio found, so that a peak whose
+    height moves with the bound is caught in fewer re-solves.
     """
     size = max((b.last for b in blocks), default=0)
     scale = np.ones(size)
@@ -135,5 +146,5 @@ def local_tightening(
             continue
         over = local > 1.0 + 0.5 * tolerance
         scale[block.first:block.last] = np.where(
-            over, (1.0 - margin) / np.maximum(local, 1.0) ** 2, 1.0)
+            over, ((1.0 - margin) / np.maximum(local, 1.0) ** 2) ** block.power, 1.0)
     return scale

@@ -13,17 +13,22 @@ point's Lagrangian (a_k = λ_f (1 − μ) w_k, w_k its quadrature weight) and P 
 point-major rows to the NLP's block-major rows. The point function and its dense derivatives
 (1 + 4n inputs) are built once per problem and shared by every spline family and grid of it:
 a refined level costs no symbolic differentiation at all, and CasADi's colouring of the whole
-NLP (whose cost grows with the spans) is not needed. Rows over the whole move (the RMS current,
-eq. 14f) couple every point; an NLP with them keeps CasADi's or the structured derivatives
-(:func:`pointwise_available`). The rows of a speed hull (:mod:`emtraj.transcription.hull`,
-after the grid's, linear in the control points over T_f) are differentiated by CasADi as they
-are.
+NLP (whose cost grows with the spans) is not needed. A row over the whole move that is a mean of
+one value per point (the RMS current squared, mean(I²)/Ī_c² of eq. 14f, as a B-spline NLP
+states it: :meth:`~emtraj.constraints.Constraint.mean_rows`) is the quadrature sum
+Σ_k w_k of that value's point rows: its Jacobian row is Σ_k w_k ∂g_k/∂u E_k and its multiplier
+enters each point's Lagrangian times w_k, so it couples no two points either (the RMS ratio
+itself, a square root of the sum, would add a dense rank-one term to the Hessian); other rows
+over the move keep CasADi's or the structured derivatives
+(:attr:`~emtraj.transcription.SplineTranscription.pointwise_available`). The rows of a speed
+hull (:mod:`emtraj.transcription.hull`, after the grid's, linear in the control points over
+T_f) are differentiated by CasADi as they are.
 """
 
 from __future__ import annotations
 
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -75,6 +80,7 @@ def point_functions(
 def pointwise_derivatives(
     x: ca.MX, p: ca.MX, inputs: ca.MX, weights: np.ndarray, point_jac: ca.Function,
     point_hess: ca.Function, rows_per_point: int, extra: ca.MX | None = None,
+    summed: Sequence[bool] = (),
 ) -> dict[str, ca.Function]:
     """IPOPT's ``hess_lag`` and ``jac_g`` of an NLP in x with parameters p whose rows are, block
     by block (each block one row per grid point), the point function's rows at every point,
@@ -88,34 +94,43 @@ def pointwise_derivatives(
         weights: The quadrature weights w_k over normalised time (n_points,).
         point_jac: See :func:`point_functions`.
         point_hess: See :func:`point_functions`.
-        rows_per_point: Rows of g per grid point (m); g has m blocks of n_points rows.
+        rows_per_point: Rows of g per grid point (m); g has m blocks of n_points rows, in the
+            order of the point function's rows, but for those ``summed`` says ...
         extra: The rows after them (None: none).
+        summed: Per row of the point function (default: none), whether the NLP's row is its
+            quadrature sum Σ_k w_k g_k (one row: a mean over the move, such as the RMS current
+            squared of eq. 14f, whose point row is its integrand at a unit weight) rather than
+            one row per point. Its Jacobian row is Σ_k w_k ∂g_k/∂u E_k and its multiplier λ
+            enters every point's Lagrangian as λ w_k: still no coupling between points.
     """
     nu, n_pts = int(inputs.shape[0]), int(inputs.shape[1])
     m = rows_per_point
     # E = ∂vec(U)/∂x: constant, since U is linear in x
     e_matrix = ca.Function("inputs_jacobian", [x, p], [ca.jacobian(ca.vec(inputs), x)])
     e_dm = e_matrix(np.zeros(x.shape[0]), np.zeros(p.shape[0]))
-    # point-major row k·m + b -> the NLP's block-major row b·n_pts + k
+    # point-major row k·m + b -> block-major row b·n_pts + k
     order = np.arange(m * n_pts).reshape(n_pts, m).T.ravel()  # new row r reads old row order[r]
     permutation = ca.DM(ca.Sparsity.triplet(m * n_pts, m * n_pts, list(range(m * n_pts)),
                                             [int(i) for i in order]), 1.0)
+    # block-major rows -> the NLP's rows (a block of n_pts rows, or one weighted sum)
+    to_nlp = _rows_map(summed, m, np.asarray(weights, dtype=float))
+    n_main = int(to_nlp.shape[0])
     jac_block = ca.Sparsity.dense(m, nu)
     hess_block = ca.Sparsity.dense(nu, nu)
     jac_map = point_jac.map(n_pts, "serial")
     hess_map = point_hess.map(n_pts, "serial")
 
     xs, ps = ca.MX.sym("x", x.shape[0]), ca.MX.sym("p", p.shape[0])
-    n_rows = m * n_pts + (0 if extra is None else int(extra.shape[0]))
+    n_rows = n_main + (0 if extra is None else int(extra.shape[0]))
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_rows)
     u_fn = ca.Function("point_inputs", [x, p], [inputs])
     u_now = u_fn(xs, ps)
     g_points, jac_points = jac_map(u_now, ps)  # (m, n_pts), (m, n_pts·nu)
     jac_diag = ca.sparsity_cast(jac_points, ca.diagcat(*[jac_block] * n_pts))
-    jac = ca.mtimes(permutation, ca.mtimes(jac_diag, e_dm))
-    g = ca.vec(g_points.T)
-    # λ_k: the rows of point k, one per block
-    lam_points = ca.reshape(lam_g[:m * n_pts], n_pts, m).T
+    jac = ca.mtimes(ca.mtimes(to_nlp, permutation), ca.mtimes(jac_diag, e_dm))
+    g = ca.mtimes(to_nlp, ca.vec(g_points.T))
+    # λ_k: the rows of point k, one per block (a summed row's λ times the point's weight)
+    lam_points = ca.reshape(ca.mtimes(to_nlp.T, lam_g[:n_main]), n_pts, m).T
     a = lam_f * ca.DM(np.asarray(weights, dtype=float)).T
     hess_points = hess_map(u_now, ps, a, lam_points)  # (nu, n_pts·nu)
     hess_diag = ca.sparsity_cast(hess_points, ca.diagcat(*[hess_block] * n_pts))
@@ -128,11 +143,35 @@ def pointwise_derivatives(
                               [ca.hessian(ca.dot(lam_extra, extra), x)[0]])
         g_extra, jac_extra = rows_fn(xs, ps)
         g, jac = ca.vertcat(g, g_extra), ca.vertcat(jac, jac_extra)
-        hessian = hessian + hess_fn(xs, ps, lam_g[m * n_pts:])
+        hessian = hessian + hess_fn(xs, ps, lam_g[n_main:])
     hess_lag = ca.Function("nlp_hess_l", [xs, ps, lam_f, lam_g], [ca.triu(hessian)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
     jac_g = ca.Function("nlp_jac_g", [xs, ps], [g, jac], ["x", "p"], ["g", "jac_g_x"])
     return {"hess_lag": hess_lag, "jac_g": jac_g}
+
+
+def _rows_map(summed: Sequence[bool], m: int, weights: np.ndarray) -> ca.DM:
+    """The constant (NLP rows, m·n_pts) map from the points' rows block by block (row
+    b·n_pts + k: point row b at point k) to the NLP's rows: each point row b a block of n_pts
+    rows, or, where ``summed[b]``, one row Σ_k w_k (its quadrature sum).
+    """
+    n_pts = weights.size
+    rows: list[int] = []
+    cols: list[int] = []
+    values: list[float] = []
+    out = 0
+    for b in range(m):
+        block = range(b * n_pts, (b + 1) * n_pts)
+        if b < len(summed) and summed[b]:
+            rows.extend([out] * n_pts)
+            values.extend(float(w) for w in weights)
+            out += 1
+        else:
+            rows.extend(range(out, out + n_pts))
+            values.extend([1.0] * n_pts)
+            out += n_pts
+        cols.extend(block)
+    return ca.DM.triplet(rows, cols, ca.DM(values), out, m * n_pts)
 
 
 def _index_of(vector: ca.MX, element: ca.MX) -> int:

@@ -236,7 +236,9 @@ class SplineTranscription(OnProblem):
         samples = self.ocp.samples(grid, duration, self.weights if weights is None else weights,
                                    motors)
         rows = RowBuilder()
-        rows.add_constraints(self.constraints, samples, "grid")
+        # a B-spline NLP states its limits over the move as means (pointwise derivatives)
+        rows.add_constraints(self.constraints, samples, "grid",
+                             means=isinstance(self.spline, BSplineFamily))
         return electrical_energy(samples), rows
 
     def _hull_rows(self, rows: RowBuilder, duration: Any, motors: MotorParameters) -> None:
@@ -314,14 +316,24 @@ class SplineTranscription(OnProblem):
     @property
     def pointwise_available(self) -> bool:
         """Whether :meth:`pointwise_functions` applies: a family whose control points act
-        locally (a B-spline) and every row one grid point's (no limit over the whole move:
-        every grid block has one row per point), but for the speed hull's rows after them.
+        locally (a B-spline) and every row one grid point's (every grid block has one row per
+        point) or a quadrature sum of one value per point (a limit over the whole move whose
+        row is a mean, :attr:`~emtraj.constraints.Constraint.quadrature_row`: the RMS current
+        squared), but for the speed hull's rows after them.
         """
         grid = [b for b in self._blocks if b.kind == "grid"]
         return (self.spline.kind not in SPLINE_KINDS
-                and not any(c.over_the_move for c in self.constraints)
-                and all(b.last - b.first == self.n_points for b in grid)
+                and all(c.quadrature_row for c in self.constraints if c.over_the_move)
+                and all(b.last - b.first == self.n_points or self._summed(b) for b in grid)
                 and all(b.kind == "hull" for b in self._blocks[len(grid):]))
+
+    def _summed(self, block: RowBlock) -> bool:
+        """Whether a grid block is one quadrature sum over the move (see
+        :attr:`pointwise_available`).
+        """
+        return (block.last - block.first == 1 and isinstance(self.spline, BSplineFamily)
+                and any(c.name == block.constraint and c.over_the_move and c.quadrature_row
+                        for c in self.constraints))
 
     def pointwise_functions(self) -> dict[str, ca.Function]:
         """The pointwise ``hess_lag`` and ``jac_g`` of this NLP
@@ -329,8 +341,8 @@ class SplineTranscription(OnProblem):
         of it.
         """
         if not self.pointwise_available:
-            raise SolverOptionError("derivatives='pointwise' needs a B-spline family without "
-                                    "limits over the whole move; use 'auto'")
+            raise SolverOptionError("derivatives='pointwise' needs a B-spline family whose "
+                                    "limits over the whole move are means; use 'auto'")
         if self._pointwise is None:
             _, _, p = self._symbols
             robot = self.robot
@@ -343,12 +355,14 @@ class SplineTranscription(OnProblem):
                 return energy, rows.g()
 
             point_jac, point_hess, m = point_functions(self.ocp, p.vector, p.mu, one_point)
-            assert m * self.n_points + sum(self.hull_tau(j).size for j in self.speed_hull.joints
-                                           ) == self._nlp["g"].shape[0], (
-                "one row per grid block and point, then the hull's")
+            summed = [self._summed(b) for b in self._blocks if b.kind == "grid"]
+            assert len(summed) == m, "one point row per grid block"
+            assert (m - sum(summed)) * self.n_points + sum(summed) + sum(
+                self.hull_tau(j).size for j in self.speed_hull.joints
+            ) == self._nlp["g"].shape[0], "the grid blocks' rows, then the hull's"
             functions = pointwise_derivatives(self._x, self._p, self._point_inputs,
                                               self.weights, point_jac, point_hess, m,
-                                              self._hull_g)
+                                              self._hull_g, summed)
             self._check_pointwise(functions["jac_g"])
             self._pointwise = functions
         return self._pointwise
