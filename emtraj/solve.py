@@ -757,8 +757,8 @@ def _rows_carried(row_scale: np.ndarray, old: SplineTranscription,
 def _warm_duals(result: RawResult, problem: SplineTranscription,
                 solved_on: SplineTranscription) -> tuple[np.ndarray, np.ndarray] | None:
     """A run's multipliers for the next run on ``problem``: as they are on the NLP it ran on,
-    carried to its rows on an NLP of the same grid with other hull rows, none after new grid
-    points.
+    carried by block to an NLP of the same grid with other rows (a speed hull's, the RMS
+    current's; theirs start at 0), none after new grid points.
     """
     duals = _duals(result)
     if duals is None or problem is solved_on:
