@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.interpolate import BSpline
+from test_derivatives import assert_equal_to_casadis, random_point
 
 import emtraj
 from emtraj.bspline import BSplineFamily
@@ -124,8 +125,6 @@ def test_the_hull_rows_are_the_speed_on_the_control_points(scara):
 
 
 def test_pointwise_derivatives_take_the_hull_rows(scara):
-    from test_derivatives import assert_equal_to_casadis, random_point
-
     ocp = emtraj.OptimalControlProblem(scara, INSTANT)
     nlp = emtraj.SplineTranscription(ocp, BSplineFamily(5, UNEVEN, 2), 4,
                                      speed_hull=SpeedHull(((0, 0.1, 0.42), (1, 0.7, 1.0))))
