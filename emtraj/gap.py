@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from .errors import EmtrajError, InfeasibleTrajectoryError
-from .ocp.options import merged
+from .ocp.options import REFINED_MESH_IPOPT_OPTIONS, merged
 from .reference import ReferenceSolution, reference_solution
 
 if TYPE_CHECKING:  # annotations only: trajectory imports this module lazily
@@ -46,8 +46,11 @@ FIRST_INTERVALS = 20
 MAX_INTERVALS = 320
 
 #: The default time budget [s] of the reference: a mesh is not started when the time it would
-#: take (estimated as twice the last mesh's, the cost being linear in N) would exceed it.
-MAX_WALL_TIME = 60.0
+#: take (estimated as :data:`~emtraj.reference.REFINEMENT_GROWTH` times the last mesh's) would
+#: pass it, and a run still going at its end is stopped and dropped. On the long UR5 moves a
+#: mesh of 80 intervals ends 45–80 s after the start (benchmarks/benchmark_gap.py), 160 does not
+#: fit; on the SCARA the mesh converges to 0.1 % well within it.
+MAX_WALL_TIME = 120.0
 
 
 class OptimalityGapError(EmtrajError):
@@ -170,7 +173,7 @@ def optimality_gap(
         max_intervals: The finest mesh allowed [intervals].
         first_intervals: The first mesh [intervals].
         rel_tol: Stop refining when the compared value changes by less than this (relative).
-        max_wall_time: Do not start a mesh that would end past this many seconds, and stop any
+        max_wall_time: Do not start a mesh that would end past this many seconds, and stop an
             IPOPT run there (None: no budget).
         solver_options: CasADi ``nlpsol`` options of the reference's IPOPT
             (:func:`emtraj.ocp.options.reference_nlpsol_options`).
@@ -192,9 +195,10 @@ def optimality_gap(
                 motors=solution.motors, constraints=solution.constraints,
                 solver_options=solver_options, max_wall_time=max_wall_time,
                 compare="duration" if solution.mu >= 1.0 else "cost",
+                refined_solver_options={"ipopt": REFINED_MESH_IPOPT_OPTIONS},
             )
     except InfeasibleTrajectoryError as exc:
-        if "Maximum_WallTime_Exceeded" in exc.statuses:
+        if {"Maximum_WallTime_Exceeded", "User_Requested_Stop"} & set(exc.statuses):
             raise OptimalityGapError(
                 f"no optimality gap: the fine-mesh reference's first mesh ({first_intervals} "
                 f"intervals) did not finish within the time budget of {max_wall_time:g} s. The "

@@ -36,10 +36,12 @@ from .constraints import DEFAULT_CONSTRAINTS, Constraint
 from .errors import InfeasibleTrajectoryError, TaskError
 from .motors import MotorParameters
 from .ocp import DURATION_BOUNDS, OptimalControlProblem, Task
+from .ocp.options import merged
 from .robot import Robot
 from .signals import evaluate_signals
 from .solve import CONVERGED
 from .transcription import MeshRun, MeshTranscription, evaluate_piecewise
+from .transcription.deadline import VALUE_SETTLED
 from .warm_start import (
     MeshGuess,
     minimum_jerk_guess,
@@ -61,6 +63,17 @@ __all__ = [
 #: (measured: +1.9e-6 s on task 2, +3.1e-6 s on task 1, 0 on task 3); ``regularisation=0`` in
 #: :func:`reference_solution` solves for T alone.
 MIN_TIME_REGULARISATION = 1e-4
+
+#: The statuses of a mesh run that the reference takes: IPOPT's converged ones, and a run ended
+#: once T (μ = 1) or J (μ < 1) had settled at a feasible iterate (``settle=True``).
+MESH_CONVERGED = frozenset(CONVERGED | {VALUE_SETTLED})
+
+#: A refined mesh (2N intervals) is not started within a time budget when the time spent plus
+#: this many times the last mesh's would exceed it: twice the points per iteration. Its
+#: iterations vary: on the UR5 base swing, from the plan, 4.2, 7.4 and 35 s on 20, 40 and 80
+#: intervals (another run 2.2, 17.7, 40 s), so a mesh may still be cut by the budget; a larger
+#: factor (4 was tried) stops after a slow cold first mesh whose successor would have fit.
+REFINEMENT_GROWTH = 2.0
 
 #: The former name of the mesh transcription.
 ReferenceProblem = MeshTranscription
@@ -227,6 +240,8 @@ def reference_solution(
     solver_options: Mapping[str, Any] | None = None,
     max_wall_time: float | None = None,
     compare: str = "duration",
+    settle: bool = True,
+    refined_solver_options: Mapping[str, Any] | None = None,
 ) -> ReferenceSolution:
     """The fine-mesh optimum of the planner's problem (eqs. 12–14) from ``start`` to ``goal``.
 
@@ -239,9 +254,17 @@ def reference_solution(
     to eq. (14); ``regularisation`` is the ε of :data:`MIN_TIME_REGULARISATION` (0: T alone);
     ``solver_options`` are CasADi ``nlpsol`` options merged over the defaults
     (:func:`emtraj.ocp.options.reference_nlpsol_options`). ``max_wall_time`` [s] is a budget: a
-    finer mesh is not started when it would end past it (its time estimated as twice the last
-    mesh's, the cost of a mesh being about linear in N); the result then has
-    ``converged=False``. ``compare`` is what must settle, ``"duration"`` (T) or ``"cost"`` (J).
+    finer mesh is not started when it would end past it (its time estimated as
+    :data:`REFINEMENT_GROWTH` times the last mesh's), and a run still going when it ends is
+    stopped there and dropped; the result then has ``converged=False``. ``compare`` is what must
+    settle, ``"duration"`` (T) or ``"cost"`` (J).
+    With ``settle`` (the default) an IPOPT run ends once T (μ = 1) or J (μ < 1) has stayed
+    within 1e-9 (relative) for 10 iterations at an iterate feasible to 1e-6
+    (:class:`~emtraj.transcription.deadline.Settled`: a minimum-time optimum is degenerate in the
+    joints that do not set T, and IPOPT otherwise spends most of its iterations moving them);
+    ``settle=False`` runs IPOPT to its own tolerance. ``refined_solver_options`` are merged under
+    ``solver_options`` on the meshes after the first (warm-started), e.g.
+    :data:`~emtraj.ocp.options.REFINED_MESH_IPOPT_OPTIONS` as :func:`emtraj.optimality_gap` does.
 
     Raises:
         TaskError: A bad task or option.
@@ -268,6 +291,7 @@ def reference_solution(
     motors = ocp.motors(motors)
     task = ocp.task(start, goal, mu, motors)
     weight = min(task.mu, 1.0 - regularisation)
+    deadline = None if max_wall_time is None else started + max_wall_time
 
     meshes: list[MeshResult] = []
     best: ReferenceSolution | None = None
@@ -288,7 +312,10 @@ def reference_solution(
                 mesh, previous[0], previous[1].lam_x, previous[1].lam_g
             )
         x0 = mesh.pack(duration, z, w, task.mu, motors)
-        run = mesh.solve(task, weight, motors, x0, lam_x0, lam_g0, solver_options)
+        options = (solver_options if lam_x0 is None
+                   else merged(refined_solver_options or {}, solver_options))
+        run = mesh.solve(task, weight, motors, x0, lam_x0, lam_g0, options, settle=settle,
+                         deadline=deadline)
         cost = float(task.mu * run.x[0] + (1.0 - task.mu) * run.energy)
         result = MeshResult(
             intervals=intervals, duration=float(run.x[0]), cost=cost, energy=run.energy,
@@ -297,7 +324,7 @@ def reference_solution(
             warm_start=run.warm_start,
         )
         meshes.append(result)
-        if run.status not in CONVERGED:
+        if run.status not in MESH_CONVERGED:
             if best is None:
                 raise InfeasibleTrajectoryError(
                     f"the reference NLP (jerk on {intervals} intervals, eq. 14 at the nodes) did "
@@ -306,6 +333,8 @@ def reference_solution(
                     "first and pass the plan as initial=",
                     statuses=[m.status for m in meshes],
                 )
+            if deadline is not None and time.perf_counter() >= deadline:
+                break  # the budget ended this mesh: the coarser one stands, not converged
             warnings.warn(
                 f"the reference NLP on {intervals} intervals did not converge (IPOPT status "
                 f"{result.status}); returning the {best.intervals}-interval result",
@@ -321,13 +350,14 @@ def reference_solution(
                 converged = True
                 break
         intervals *= 2
-        if max_wall_time is not None:
-            spent = time.perf_counter() - started
-            if spent + 2.0 * (result.build_time + result.solve_time) > max_wall_time:
+        if deadline is not None:
+            last = result.build_time + result.solve_time
+            if time.perf_counter() + REFINEMENT_GROWTH * last > deadline:
                 break
     if best is None:  # max_intervals >= first_intervals: the loop ran at least once
         raise InfeasibleTrajectoryError("the reference solved no mesh")
-    history = tuple((m.intervals, m.duration, m.cost) for m in meshes if m.status in CONVERGED)
+    history = tuple((m.intervals, m.duration, m.cost) for m in meshes
+                    if m.status in MESH_CONVERGED)
     return dataclasses.replace(
         best, history=history, solve_time=time.perf_counter() - started, converged=converged,
         meshes=tuple(meshes),

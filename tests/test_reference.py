@@ -12,6 +12,7 @@ Every tolerance is named and explained where it is defined.
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -114,3 +115,21 @@ def test_scara_task3_mu02_below_spline_cost(scara, scara_mu1):
     assert ref.duration > scara_mu1.duration, case
     energy = ref.meshes[-1].energy
     assert ref.cost == pytest.approx(0.2 * ref.duration + 0.8 * energy, rel=TOL_SOLVER), case
+
+
+#: A budget is kept up to what cannot be interrupted: the IPOPT iteration under way when it ends
+#: and a mesh's NLP build (~0.1 s for the SCARA on 160 intervals, a few on a first compile).
+TOL_BUDGET = 2.0  # s
+
+
+def test_the_time_budget_stops_a_running_mesh(scara):
+    # task 1 at μ = 1 on 160 intervals from the minimum-jerk guess: ~10 s measured (IPOPT's own
+    # run); the budget of 1 s ends it, and a first mesh that did not finish is an error
+    budget = 1.0
+    task1 = ([0.0, -math.pi / 4], [2 * math.pi / 3, math.pi / 4])
+    started = time.perf_counter()
+    with pytest.raises(emtraj.InfeasibleTrajectoryError) as raised:
+        reference_solution(scara, *task1, mu=1.0, first_intervals=160, max_intervals=160,
+                           max_wall_time=budget)
+    assert time.perf_counter() - started <= budget + TOL_BUDGET
+    assert raised.value.statuses == ("User_Requested_Stop",)

@@ -151,6 +151,20 @@ def spline_nlpsol_options(
     return "sqpmethod", merged(defaults, overrides)
 
 
+#: What :func:`emtraj.optimality_gap` adds on the reference's refined meshes (besides
+#: :data:`WARM_START_OPTIONS`): the barrier parameter starts at 1e-6 and decreases
+#: monotonically, instead of IPOPT's adaptive rule re-centring from the warm start. The gap needs
+#: T (or J) only: on a degenerate optimum this ends nearer the warm start (the double integrator
+#: at N = 80: T 8e-8 higher, its current-bound multipliers summing to 0.4 % less than T/2), so
+#: :func:`emtraj.reference_solution` keeps IPOPT's adaptive rule by default, for its binding
+#: report. Measured side by side (reference_solution, settling on):
+#: UR5 base swing, the plan's warm start, N = 20 → 40 → 80: 126 / 144 / 221 iterations (44 s)
+#: against 126 / 244 / 534 (100 s); SCARA task 1, μ = 1, N = 20 … 320: 694 iterations (26.5 s)
+#: against 1 025 (44 s), task 2: 756 (18 s) against 962 (25 s); the same T to 6 digits, and J
+#: at μ = 0.6 to 1e-5 (125–160 iterations against 159–205).
+REFINED_MESH_IPOPT_OPTIONS: dict[str, Any] = {"mu_strategy": "monotone", "mu_init": 1e-6}
+
+
 def reference_nlpsol_options(
     dof: int, warm: bool, overrides: Mapping[str, Any] | None
 ) -> dict[str, Any]:

@@ -1,19 +1,28 @@
-"""A deadline for IPOPT runs: an iteration callback that stops the run at a given instant.
+"""Iteration callbacks that stop IPOPT runs: at a deadline, or once the value sought settles.
 
 IPOPT's own ``max_wall_time`` is fixed when the solver is built, and is not always kept: on the
 UR5 a refined B-spline level capped at 57 s ran for 107 s. IPOPT calls its intermediate
-callback at every iteration (of the restoration phase too); this one asks it to stop
+callback at every iteration (of the restoration phase too); :class:`Deadline` asks it to stop
 (status ``User_Requested_Stop``) once :func:`time.perf_counter` passes :attr:`Deadline.at`,
 which each run sets, so one built solver serves runs with different deadlines.
+
+:class:`Settled` also stops a run whose compared value (T or J) has stopped moving at a feasible
+iterate. A minimum-time problem is degenerate where a joint does not set T (its motion is free
+but for the tiny regularisation of the fine-mesh reference): on the UR5 base swing IPOPT finds T
+to 15 digits in ~70 iterations on 20 intervals, then spends 460 more moving the idle joints (the
+primal infeasibility hopping between 1e-7 and 0.5 at every full step) before its tolerance on
+the regularisation's gradient is met; 1 788 iterations (520 s) on 160 intervals.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 
 class Deadline(ca.Callback):  # type: ignore[misc]  # casadi has no type hints
@@ -57,3 +66,70 @@ class Deadline(ca.Callback):  # type: ignore[misc]  # casadi has no type hints
     def eval(self, arg: Any) -> list[int]:
         """1 (stop) once the deadline has passed, else 0."""
         return [1 if time.perf_counter() > self.at else 0]
+
+
+#: IPOPT's status reported for a run that :class:`Settled` ended (emtraj's, not IPOPT's).
+VALUE_SETTLED = "Value_Settled"
+
+
+class Settled(Deadline):
+    """A :class:`Deadline` that also stops a run once the value watched has settled.
+
+    The value is T (x[0]) or the objective f. It has settled at an iterate where, over the last
+    :attr:`window` iterations, it stayed within :attr:`rtol` (relative) of that iterate's, and
+    every row of g and every variable is within :attr:`feasibility` of its bounds (the bounds of
+    the run, set by :meth:`arm`). :attr:`stopped` says whether the last run ended so.
+    """
+
+    def __init__(self, n_x: int, n_g: int, *, window: int = 10, rtol: float = 1e-9,
+                 feasibility: float = 1e-6):
+        """Settling within ``rtol`` over ``window`` iterations, at iterates feasible to
+        ``feasibility`` (in the rows' and variables' units); no run is watched until
+        :meth:`arm`.
+        """
+        super().__init__(n_x, n_g)
+        self.window, self.rtol = int(window), float(rtol)
+        self.feasibility = float(feasibility)
+        self.watch = "x0"
+        self.stopped = False
+        self._values: deque[float] = deque(maxlen=self.window)
+        self._bounds: tuple[np.ndarray, ...] | None = None
+
+    def arm(self, watch: str | None, lbx: Any = None, ubx: Any = None, lbg: Any = None,
+            ubg: Any = None) -> None:
+        """Watch the next run's ``watch`` (``"x0"``: T, or ``"f"``: the objective; None: only
+        the deadline) with these bounds.
+        """
+        if watch not in ("x0", "f", None):
+            raise ValueError(f"watch must be 'x0', 'f' or None, got {watch!r}")
+        self._values.clear()
+        self.stopped = False
+        self.watch = watch or "x0"
+        self._bounds = (None if watch is None else
+                        tuple(np.asarray(b, dtype=float).ravel() for b in (lbx, ubx, lbg, ubg)))
+
+    def eval(self, arg: Any) -> list[int]:
+        """1 (stop) at the deadline or once the value has settled (see the class)."""
+        if super().eval(arg)[0]:
+            return [1]
+        if self._bounds is None:
+            return [0]
+        names = [str(ca.nlpsol_out(i)) for i in range(len(arg))]
+        values = dict(zip(names, arg, strict=True))
+        x = np.asarray(values["x"]).ravel()
+        value = float(x[0]) if self.watch == "x0" else float(values["f"])
+        self._values.append(value)
+        if len(self._values) < self.window:
+            return [0]
+        if max(abs(v - value) for v in self._values) > self.rtol * max(abs(value), 1e-12):
+            return [0]
+        g = np.asarray(values["g"]).ravel()
+        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(x))):
+            return [0]
+        lbx, ubx, lbg, ubg = self._bounds
+        excess = max(float(np.max(lbx - x, initial=0.0)), float(np.max(x - ubx, initial=0.0)),
+                     float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0)))
+        if excess > self.feasibility:
+            return [0]
+        self.stopped = True
+        return [1]

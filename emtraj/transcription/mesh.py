@@ -28,6 +28,7 @@ O(N).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -52,6 +53,7 @@ from ..ocp import (
 from ..ocp.options import derivative_mode, options_key, reference_nlpsol_options
 from ..signals import Signals, assemble_signals
 from ..threads import limit_solver_threads
+from .deadline import VALUE_SETTLED, Settled
 from .structured import structured_derivatives
 
 
@@ -122,6 +124,9 @@ class MeshRun:
     warm_start: bool
     g: np.ndarray | None = None
     """The constraint rows' values at the solution."""
+    settled: bool = False
+    """True when the run was ended because its value had settled
+    (:class:`~emtraj.transcription.deadline.Settled`; status :data:`VALUE_SETTLED`)."""
 
 
 class MeshTranscription(OnProblem):
@@ -144,6 +149,7 @@ class MeshTranscription(OnProblem):
         self.weights[[0, -1]] /= 2.0
         self.layout = ocp.layout(ends_as_parameters=False)
         self._build()
+        self._settled = Settled(self.n_variables, int(self._nlp["g"].shape[0]))
         self._solvers: dict[tuple[bool, str, str], ca.Function] = {}
         self._sparsity: ca.Sparsity | None = None
         self.build_time = time.perf_counter() - started
@@ -337,6 +343,7 @@ class MeshTranscription(OnProblem):
             nlp_options = reference_nlpsol_options(self.robot.dof, warm, options)
             if mode == "structured":
                 nlp_options.update(self.derivative_functions())
+            nlp_options["iteration_callback"] = self._settled
             limit_solver_threads()
             self._solvers[key] = ca.nlpsol(
                 f"emtraj_reference_{self.intervals}{'_warm' if warm else ''}", "ipopt", self._nlp,
@@ -387,10 +394,14 @@ class MeshTranscription(OnProblem):
     def solve(
         self, task: Task, weight: float, motors: MotorParameters, x0: np.ndarray,
         lam_x0: np.ndarray | None = None, lam_g0: np.ndarray | None = None,
-        solver_options: Mapping[str, Any] | None = None,
+        solver_options: Mapping[str, Any] | None = None, settle: bool = False,
+        deadline: float | None = None,
     ) -> MeshRun:
         """One IPOPT run minimising weight·T + (1 − weight)·E; warm-started when the
-        multipliers are given.
+        multipliers are given. With ``settle``, the run ends (status :data:`VALUE_SETTLED`) once
+        the value sought, T for μ = 1 and J for μ < 1, has settled at a feasible iterate
+        (:class:`~emtraj.transcription.deadline.Settled`). IPOPT stops at ``deadline``
+        (:func:`time.perf_counter`, s; status ``User_Requested_Stop``).
         """
         warm = lam_x0 is not None and lam_g0 is not None
         built = time.perf_counter()
@@ -404,17 +415,23 @@ class MeshTranscription(OnProblem):
         }
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        self._settled.arm(("x0" if task.mu >= 1.0 else "f") if settle else None,
+                          args["lbx"], ubx, self._lbg, self._ubg)
+        self._settled.at = math.inf if deadline is None else deadline
         started = time.perf_counter()
         try:
             out = solver(**args)
         finally:
+            self._settled.at = math.inf
             interrupt.check()  # CasADi ends the solve on SIGINT/SIGTERM but swallows it
         seconds = time.perf_counter() - started
         stats = solver.stats()
         x = np.asarray(out["x"]).ravel()
+        settled = self._settled.stopped
         return MeshRun(
             x=x, lam_x=np.asarray(out["lam_x"]).ravel(), lam_g=np.asarray(out["lam_g"]).ravel(),
-            status=str(stats.get("return_status", "")),
+            status=VALUE_SETTLED if settled else str(stats.get("return_status", "")),
+            settled=settled,
             iterations=int(stats.get("iter_count", -1)), energy=float(self._energy(x, p)),
             solve_time=seconds, build_time=build_time, warm_start=warm,
             g=np.asarray(out["g"]).ravel(),
