@@ -11,7 +11,8 @@ iterate. A minimum-time problem is degenerate where a joint does not set T (its 
 but for the tiny regularisation of the fine-mesh reference): on the UR5 base swing IPOPT finds T
 to 15 digits in ~70 iterations on 20 intervals, then spends 460 more moving the idle joints (the
 primal infeasibility hopping between 1e-7 and 0.5 at every full step) before its tolerance on
-the regularisation's gradient is met; 1 788 iterations (520 s) on 160 intervals.
+the regularisation's gradient is met. (On 160 intervals T itself still falls slowly over ~1 800
+iterations: settling does not shorten that run.)
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ class Deadline(ca.Callback):  # type: ignore[misc]  # casadi has no type hints
         return [1 if time.perf_counter() > self.at else 0]
 
 
-#: IPOPT's status reported for a run that :class:`Settled` ended (emtraj's, not IPOPT's).
+#: The status of a run that :class:`Settled` ended (emtraj's own, not one of IPOPT's).
 VALUE_SETTLED = "Value_Settled"
 
 
