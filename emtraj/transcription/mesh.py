@@ -124,9 +124,6 @@ class MeshRun:
     warm_start: bool
     g: np.ndarray | None = None
     """The constraint rows' values at the solution."""
-    settled: bool = False
-    """True when the run was ended because its value had settled
-    (:class:`~emtraj.transcription.deadline.Settled`; status :data:`VALUE_SETTLED`)."""
 
 
 class MeshTranscription(OnProblem):
@@ -427,11 +424,10 @@ class MeshTranscription(OnProblem):
         seconds = time.perf_counter() - started
         stats = solver.stats()
         x = np.asarray(out["x"]).ravel()
-        settled = self._settled.stopped
         return MeshRun(
             x=x, lam_x=np.asarray(out["lam_x"]).ravel(), lam_g=np.asarray(out["lam_g"]).ravel(),
-            status=VALUE_SETTLED if settled else str(stats.get("return_status", "")),
-            settled=settled,
+            status=(VALUE_SETTLED if self._settled.stopped
+                    else str(stats.get("return_status", ""))),
             iterations=int(stats.get("iter_count", -1)), energy=float(self._energy(x, p)),
             solve_time=seconds, build_time=build_time, warm_start=warm,
             g=np.asarray(out["g"]).ravel(),
