@@ -101,6 +101,15 @@ REFINED_MAX_REFINEMENTS = 6
 #: level, refined from those 20 spans and started from the 11, goes on improving).
 WORSE_LEVELS = 1
 
+#: A limit over the whole move (the RMS current, eq. 14f) whose audited ratio on the best level
+#: exceeds this joins the next level's NLP from its start [-] (below it, only when that level's
+#: own audit finds it near its bound, ``lazy_means``): a finer family cuts T_f, and the RMS
+#: current grows as T_f falls (UR5 lift: 0.93 at level 0's 0.679 s, 1.21 at the 0.554 s of
+#: 6 spans solved without it, 300 IPOPT iterations and 30 s spent before the audit put it in).
+#: On the pointwise derivatives of the refined levels (:mod:`emtraj.transcription.pointwise`)
+#: its rows are quadrature sums that couple no two grid points.
+MEANS_EAGER_RATIO = 0.5
+
 #: Grid intervals per span by default (at μ < 1).
 POINTS_PER_SEGMENT = 4
 
@@ -122,15 +131,19 @@ SECOND_STAGE_SHARE = 0.15
 SECOND_STAGE_MIN_SECONDS = 1.0
 
 #: IPOPT options of the refined levels, which start from the previous level's optimum: also
-#: stop where the objective has changed by less than 1e-6 (relative) in each of 10 iterations
-#: in a row at an overall error below 1e-2 (IPOPT's "acceptable" level). Minimum time on a
-#: finer family gains most of its T_f in tens of iterations, then creeps on for hundreds
-#: (UR5 lift, 6 spans: 0.6794 -> 0.5545 s in 20 iterations, 0.5545 -> 0.5544 s in 350 more);
-#: the plan is audited all the same (SCARA task 1, μ = 1: 1.0042 x optimum in 50 s against
-#: 1.0089 in 73 s without).
+#: stop where the objective has changed by less than 1e-4 (relative) in each of 10 iterations
+#: in a row at an overall error below 1e-2 (IPOPT's "acceptable" level) and an iterate feasible
+#: to 1e-6 (IPOPT's own acceptable violation, 1e-2, would hand the audit a plan 1 % over a
+#: limit). Minimum time on a finer family gains most of its T_f in tens of iterations, then
+#: creeps on for hundreds at 0.1 s each on the arms (Panda over top, 6 spans: 0.3934 ->
+#: 0.3204 s in 50 iterations, 0.3190 s after 150 more); the next level goes on from where
+#: this one stopped, and every plan is audited all the same. With 1e-6 that move's 6 spans
+#: took the whole 55 s budget and the plan stayed on level 0's 0.3934 s; with 1e-4 it ends at
+#: 0.3119 s on 10 spans; the SCARA's nine Table 2 cases end on the same plans to 4 digits
+#: (``benchmarks/benchmark_adaptive.py``).
 REFINED_IPOPT: Mapping[str, Any] = MappingProxyType({
-    "max_iter": REFINED_MAX_ITER, "acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-6,
-    "acceptable_iter": 10,
+    "max_iter": REFINED_MAX_ITER, "acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-4,
+    "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 10,
 })
 
 #: The second stage at μ = 1 keeps T_f within this fraction above the first stage's [-].
@@ -394,14 +407,16 @@ def plan_adaptive(
 def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals: int
              ) -> dict[str, Any]:
     """What the next level's solve takes from the best run so far: its limits over the move
-    and its speed hull (once they joined the NLP they stay) and its multipliers, carried to the
-    new grid (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
+    (once they joined the NLP they stay; they join now if one of them reached
+    :data:`MEANS_EAGER_RATIO`), its speed hull (it stays too) and its multipliers, carried to
+    the new grid (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
     carried: on the finer grid the old peaks between points are mostly grid points, and the
     old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
     """
-    problem = planner.family_problem(family, intervals, means=run.means,
-                                     speed_hull=run.speed_hull)
-    out: dict[str, Any] = {"lazy_means": not run.means, "speed_hull": run.speed_hull}
+    means = run.means or any(c.over_the_move and c.ratio > MEANS_EAGER_RATIO
+                             for c in run.solution.audit.checks)
+    problem = planner.family_problem(family, intervals, means=means, speed_hull=run.speed_hull)
+    out: dict[str, Any] = {"lazy_means": not means, "speed_hull": run.speed_hull}
     if run.result.lam_x is not None and run.result.lam_g is not None:
         out["multipliers"] = [carried_multipliers(problem, run.problem, run.result.lam_x,
                                                   run.result.lam_g)]

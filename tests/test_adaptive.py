@@ -240,8 +240,10 @@ def test_multipliers_carried_to_a_finer_grid_keep_each_constraints_total(level_p
 
 def test_a_warm_start_from_the_optimum_stays_there(level_pair):
     """The finer NLP holds the coarse optimum exactly; started there with the carried
-    multipliers, IPOPT improves on it a little within few iterations, and a re-solve of the
-    same NLP from its own primal-dual optimum returns it at once."""
+    multipliers, IPOPT improves on it a little within few iterations (14–15 measured; from the
+    same point without them 13–16: on this small NLP a cold start is as quick, so the two are
+    not ordered), ending where the cold start ends, and a re-solve of the same NLP from its own
+    primal-dual optimum returns it at once."""
     planner, task, coarse, run, fine = level_pair
     fine_family = fine.spline
     waypoints = np.vstack([task.start, run.free_points, task.goal])
@@ -251,7 +253,8 @@ def test_a_warm_start_from_the_optimum_stays_there(level_pair):
                       multipliers=carried_multipliers(fine, coarse, run.lam_x, run.lam_g))
     assert warm.status == cold.status == "Solve_Succeeded"
     assert warm.cost <= run.cost * (1 + 1e-9) and cold.cost <= run.cost * (1 + 1e-9)
-    assert warm.iterations < cold.iterations, (warm.iterations, cold.iterations)
+    assert warm.iterations <= 20, (warm.iterations, cold.iterations)
+    assert math.isclose(warm.cost, cold.cost, rel_tol=1e-6)
     again = coarse.solve(task, run.duration, run.free_points,
                          multipliers=(run.lam_x, run.lam_g))
     assert again.iterations <= 5 and math.isclose(again.cost, run.cost, rel_tol=1e-8)

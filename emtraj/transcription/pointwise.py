@@ -1,5 +1,5 @@
 """The exact Lagrangian Hessian and constraint Jacobian of a spline NLP whose every row belongs to
-one grid point, assembled from one point's dense derivatives (``derivatives="pointwise"``).
+one grid point, assembled from one point's derivatives (``derivatives="pointwise"``).
 
 With u_k = (T_f, y_k), y_k = (p, p', p'', p''') the spline's derivatives in normalised time at
 grid point k (linear in the control points: y_k = B_k W, eq. 15), everything the NLP states at
@@ -10,10 +10,14 @@ the motors (eq. 7), the rows of eq. (14) and the point's electrical integrand of
 
 with E_k = ∂u_k/∂x constant (the basis rows, and 1 for T_f), ℓ_k = a_k e_k + λ_kᵀ g_k the
 point's Lagrangian (a_k = λ_f (1 − μ) w_k, w_k its quadrature weight) and P the permutation from
-point-major rows to the NLP's block-major rows. The point function and its dense derivatives
-(1 + 4n inputs) are built once per problem and shared by every spline family and grid of it:
-a refined level costs no symbolic differentiation at all, and CasADi's colouring of the whole
-NLP (whose cost grows with the spans) is not needed. A row over the whole move that is a mean of
+point-major rows to the NLP's block-major rows. The point function and its derivatives
+(1 + 4n inputs; the Hessian dense, the Jacobian with the sparsity of its rows: a position or
+motor-speed row reads one joint's p or p' and T_f, not all 1 + 4n) are built once per problem
+and shared by every spline family and grid of it: a refined level costs no symbolic
+differentiation at all, and CasADi's colouring of the whole NLP (whose cost grows with the
+spans) is not needed. That sparsity carries into IPOPT's KKT systems (Panda over top, 6 spans:
+82 052 Jacobian non-zeros, 34 ms per iteration in the linear solves against 130 ms with the
+point Jacobian dense). A row over the whole move that is a mean of
 one value per point (the RMS current squared, mean(I²)/Ī_c² of eq. 14f, as a B-spline NLP
 states it: :meth:`~emtraj.constraints.Constraint.mean_rows`) is the quadrature sum
 Σ_k w_k of that value's point rows: its Jacobian row is Σ_k w_k ∂g_k/∂u E_k and its multiplier
@@ -68,7 +72,7 @@ def point_functions(
         a, lam = ca.SX.sym("a"), ca.SX.sym("lam", g.shape[0])
         lagrangian = a * (1 - ps[mu_index]) * e + ca.dot(lam, g)
         report("nlp", f"differentiating one grid point of the {n}-joint problem for the solver")
-        point_jac = ca.Function("point_jac", [us, ps], [g, ca.densify(ca.jacobian(g, us))],
+        point_jac = ca.Function("point_jac", [us, ps], [g, ca.jacobian(g, us)],
                                 {"cse": True})
         point_hess = ca.Function("point_hess", [us, ps, a, lam],
                                  [ca.densify(ca.hessian(lagrangian, us)[0])], {"cse": True})
@@ -115,7 +119,7 @@ def pointwise_derivatives(
     # block-major rows -> the NLP's rows (a block of n_pts rows, or one weighted sum)
     to_nlp = _rows_map(summed, m, np.asarray(weights, dtype=float))
     n_main = int(to_nlp.shape[0])
-    jac_block = ca.Sparsity.dense(m, nu)
+    jac_block = point_jac.sparsity_out(1)  # a row reads only what it depends on
     hess_block = ca.Sparsity.dense(nu, nu)
     jac_map = point_jac.map(n_pts, "serial")
     hess_map = point_hess.map(n_pts, "serial")
