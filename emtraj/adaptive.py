@@ -9,8 +9,9 @@ levels, each solved and audited by :meth:`emtraj.solve.Planner.solve_family` lik
 family:
 
 1. level 0: the paper's quintic on :attr:`AdaptiveOptions.initial_segments` uniform segments
-   (or uniform B-spline spans, :attr:`AdaptiveOptions.initial_family`), solved from the
-   planner's starting guesses, the best plan that passes the dense audit kept; a C4 quintic
+   (or uniform B-spline spans, :attr:`AdaptiveOptions.initial_family`), solved from the first
+   of the planner's starting guesses (from the others when it gives no plan that passes the
+   dense audit); a C4 quintic
    *is* a C2 quintic B-spline on the same breakpoints, so the next level starts from it
    exactly;
 2. each next level splits, at its middle, every span in which a limit of eq. (14) changes
@@ -145,6 +146,14 @@ REFINED_IPOPT: Mapping[str, Any] = MappingProxyType({
     "max_iter": REFINED_MAX_ITER, "acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-4,
     "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 10,
 })
+
+#: A refined level's IPOPT runs (and their repairs) also end once T (μ = 1) or J has stayed
+#: within this fraction over 10 iterations at an iterate feasible to 1e-6 [-]
+#: (:class:`~emtraj.transcription.deadline.Settled`): a plain rule where IPOPT's acceptable
+#: test waits for its overall error too. Panda over top, 6 spans from level 0's 0.3934 s:
+#: 3e-4 ends the run after 49 of IPOPT's 223 iterations at 0.3196 s (IPOPT: 0.3183 s), 1e-4
+#: after 121 at 0.3186 s; the 20 s saved go to the finer levels, which start from it.
+LEVEL_SETTLE_RTOL = 3e-4
 
 #: The second stage at μ = 1 keeps T_f within this fraction above the first stage's [-].
 SECOND_STAGE_TOLERANCE = 1e-3
@@ -310,6 +319,7 @@ def plan_adaptive(
     stopped_by = "levels"
     carried: dict[str, Any] = {}  # the best level's duals and means, for the next
     worse = 0  # levels in a row worse than the best
+    first_starts = 0  # the starting guesses level 0 was solved from
     for level in range(options.max_levels + 1):
         report("level", f"adaptive refinement, level {level}: {_label(family)}, "
                f"{family.segments} segments")
@@ -317,11 +327,12 @@ def plan_adaptive(
         if level > 0:
             level_options = _refined_options(solver, solver_options, levels_budget, started)
             level_common = common | {"max_refinements": min(max_refinements,
-                                                            REFINED_MAX_REFINEMENTS)}
+                                                            REFINED_MAX_REFINEMENTS),
+                                     "settle": LEVEL_SETTLE_RTOL}
         try:
-            run = planner.solve_family(
-                task, family, _intervals(family, options, task.mu), guesses,
-                solver_options=level_options, warm=True,
+            run = _solve_level(
+                planner, task, family, _intervals(family, options, task.mu), guesses,
+                first=level == 0, solver_options=level_options, warm=True,
                 deadline=_deadline(levels_budget, started) if level else None,
                 unfinished=level > 0,
                 **(level_common | carried),
@@ -336,6 +347,8 @@ def plan_adaptive(
                           else "infeasible_level")
             break
         outcome = run.solution
+        if level == 0:
+            first_starts = outcome.stats.starts
         levels.append(RefinementLevel(
             family.segments, outcome.cost, outcome.duration, True,
             outcome.stats.solve_time, outcome.stats.build_time,
@@ -399,9 +412,28 @@ def plan_adaptive(
         build_time += second.get("build_time", 0.0)
     stats = dataclasses.replace(
         solution.stats, solve_time=solve_time, build_time=build_time,
-        segments_tried=len(levels), starts=len(starts),
+        segments_tried=len(levels), starts=first_starts,
     )
     return dataclasses.replace(solution, stats=stats, metadata=solution.metadata | metadata)
+
+
+def _solve_level(planner: Planner, task: Task, family: Spline, intervals: int,
+                 guesses: Sequence[tuple[float, np.ndarray]], *, first: bool, **options: Any
+                 ) -> FamilyRun:
+    """One level's :meth:`~emtraj.solve.Planner.solve_family`. Level 0 (``first``) is solved
+    from the first starting guess alone, and from the others only when that gives no audited
+    plan: on the SCARA's nine Table 2 cases both guesses led to the same plans (to 4 digits),
+    on the UR5 lift, Panda over top and Panda fold lift to the same T_f (to 5 digits), and the
+    second took as long again (fold lift: 8.7 and 6.1 s).
+    """
+    if not first or len(guesses) < 2:
+        return planner.solve_family(task, family, intervals, guesses, **options)
+    try:
+        return planner.solve_family(task, family, intervals, guesses[:1], **options)
+    except InfeasibleTrajectoryError:
+        report("start", "level 0: no audited plan from the first starting guess; "
+               f"trying the other {len(guesses) - 1}")
+        return planner.solve_family(task, family, intervals, guesses[1:], **options)
 
 
 def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals: int
@@ -409,8 +441,8 @@ def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals:
     """What the next level's solve takes from the best run so far: its limits over the move
     (once they joined the NLP they stay; they join now if one of them reached
     :data:`MEANS_EAGER_RATIO`), its speed hull (it stays too) and its multipliers, carried to
-    the new grid (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
-    carried: on the finer grid the old peaks between points are mostly grid points, and the
+    the new grid (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening
+    is not carried: on the finer grid the old peaks between points are mostly grid points, and the
     old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
     """
     means = run.means or any(c.over_the_move and c.ratio > MEANS_EAGER_RATIO

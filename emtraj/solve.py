@@ -50,6 +50,7 @@ from .splines import SPLINE_KINDS, Spline, make_spline
 from .trajectory import Solution, SolverStats
 from .transcription import RawResult, SplineTranscription
 from .transcription.carry import carried_multipliers
+from .transcription.deadline import VALUE_SETTLED
 from .transcription.hull import NO_HULL, SpeedHull
 
 #: Segment counts tried when ``segments=None``: the paper's results use at most 7 control points.
@@ -416,6 +417,7 @@ class Planner(OnProblem):
         unfinished: bool = False,
         speed_hull: SpeedHull = NO_HULL,
         hull_after: int | None = HULL_AFTER_TIGHTENINGS,
+        settle: float | None = None,
     ) -> FamilyRun:
         """The best audited plan of one spline family, from the starting guesses, with the NLP
         and solver run it came from.
@@ -469,6 +471,10 @@ class Planner(OnProblem):
                 excess between grid points of a B-spline family is repaired by a speed hull (0:
                 at the first excess; None: never, the grid is tightened as for any limit; for
                 comparisons, ``benchmarks/benchmark_speed_hull.py``).
+            settle: End every IPOPT run once T (μ = 1) or J has stayed within this relative
+                tolerance over 10 iterations at a feasible iterate (status ``Value_Settled``,
+                :class:`~emtraj.transcription.deadline.Settled`; its plan is audited like a
+                converged one); None: IPOPT's own tests only.
 
         Raises:
             InfeasibleTrajectoryError: No run converged, or none passed the audit after the
@@ -479,7 +485,8 @@ class Planner(OnProblem):
             raise TaskError(f"unknown tightening {tightening!r}; use 'constraint' or 'local'")
         how: dict[str, Any] = {"method": solver, "motors": motors, "derivatives": derivatives,
                                "solver_options": solver_options,
-                               "duration_bounds": duration_bounds, "deadline": deadline}
+                               "duration_bounds": duration_bounds, "deadline": deadline,
+                               "settle": settle}
         means = not lazy_means
         hull = speed_hull
         speed_tightened: dict[int, int] = {}  # tightenings of each joint's motor speed here
@@ -504,7 +511,8 @@ class Planner(OnProblem):
         solved_on = problem  # the NLP the runs in ``results`` solved
         while True:
             converged = [r for r in results
-                         if r.status in CONVERGED or (unfinished and r.status in UNFINISHED)]
+                         if r.status in CONVERGED or r.status == VALUE_SETTLED
+                         or (unfinished and r.status in UNFINISHED)]
             if not converged:
                 what = (f"{len(results)} starting guesses" if not refinements
                         else f"the {len(results)} re-solves after grid refinement {refinements}")

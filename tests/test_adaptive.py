@@ -16,6 +16,7 @@ from problems import SCARA_TASK3
 from scipy.interpolate import BSpline, PPoly
 
 import emtraj
+from emtraj import adaptive
 from emtraj.adaptive import SECOND_STAGE_SHARE, SECOND_STAGE_TOLERANCE, AdaptiveOptions
 from emtraj.bspline import BSplineFamily
 from emtraj.cli import main
@@ -24,6 +25,7 @@ from emtraj.robot import load_robot
 from emtraj.solve import DEFAULT_STARTS, Planner, default_spline, planner_for
 from emtraj.splines import make_spline
 from emtraj.transcription.carry import carried_multipliers
+from emtraj.transcription.deadline import VALUE_SETTLED
 
 ROBOTS = pathlib.Path(__file__).resolve().parent.parent / "robots"
 SCARA = str(ROBOTS / "scara_irccyn")
@@ -285,6 +287,82 @@ def test_an_unfinished_run_is_audited_only_when_allowed(level_pair):
     assert plan.stats.status == "Maximum_Iterations_Exceeded"
     assert plan.feasible and plan.audit == emtraj.audit_trajectory(plan.robot, plan)
     assert plan.cost > run.cost
+
+
+def test_a_refined_run_settles_where_ipopt_would_end(level_pair):
+    """``settle``: the run from the coarse optimum ends once J has stayed within the tolerance
+    for 10 iterations below its start, sooner than IPOPT's own tests and at their J. This run
+    converges in ~15 iterations, before the levels' 3e-4 would end it: 10 % lets the rule act
+    (it bounds the last iterations' change, not the distance to the optimum; started at the
+    coarse optimum, J moves by 1e-6 here)."""
+    planner, task, coarse, run, fine = level_pair
+    waypoints = np.vstack([task.start, run.free_points, task.goal])
+    projected = fine.spline.project(coarse.spline, waypoints)[1:-1]
+    duals = carried_multipliers(fine, coarse, run.lam_x, run.lam_g)
+    full = fine.solve(task, run.duration, projected, multipliers=duals)
+    settled = fine.solve(task, run.duration, projected, multipliers=duals, settle=0.1)
+    assert full.status == "Solve_Succeeded" and settled.status == VALUE_SETTLED
+    assert settled.iterations < full.iterations
+    assert settled.cost <= run.cost and math.isclose(settled.cost, full.cost, rel_tol=1e-5)
+    lbg, ubg = settled.bounds
+    assert np.all(settled.g >= lbg - 1e-6) and np.all(settled.g <= ubg + 1e-6)
+    # the next run of the same NLP is not watched unless it asks
+    again = fine.solve(task, run.duration, projected, multipliers=duals)
+    assert again.status == "Solve_Succeeded" and again.iterations == full.iterations
+
+
+def test_the_first_level_is_solved_from_one_guess_unless_it_fails(monkeypatch):
+    """Level 0 from the first starting guess; the others only when it gives no audited plan
+    (and an error only when none does)."""
+    calls: list[int] = []
+
+    class Planner:
+        def __init__(self, failing: int):
+            self.failing = failing
+
+        def solve_family(self, task, family, intervals, guesses, **options):
+            calls.append(len(guesses))
+            if len(calls) <= self.failing:
+                raise emtraj.InfeasibleTrajectoryError("no audited plan")
+            return guesses
+
+    guesses = [(1.0, None), (2.0, None), (3.0, None)]
+    assert adaptive._solve_level(Planner(0), None, None, 4, guesses, first=True) == guesses[:1]
+    assert calls == [1]
+    calls.clear()
+    assert adaptive._solve_level(Planner(1), None, None, 4, guesses, first=True) == guesses[1:]
+    assert calls == [1, 2]
+    calls.clear()
+    with pytest.raises(emtraj.InfeasibleTrajectoryError):
+        adaptive._solve_level(Planner(2), None, None, 4, guesses, first=True)
+    calls.clear()
+    assert adaptive._solve_level(Planner(0), None, None, 4, guesses, first=False) == guesses
+    assert calls == [3]
+
+
+def test_the_rms_rows_join_the_next_level_once_they_reach_half_their_bound(scara, monkeypatch):
+    """Task 3 at μ = 1 on level 0's quintic: the RMS current of joint 1 reaches 0.73 of its
+    bound (below the 0.97 at which a level's own audit puts the rows in), so the next level's
+    NLP has them from its start, with the carried multipliers sized for it; with the threshold
+    above that ratio it has not."""
+    planner = planner_for(scara)
+    motors = planner.ocp.motors(None)
+    task = planner.check_task(*SCARA_TASK3, 1.0, motors)
+    family = make_spline("quintic", 3)
+    guess = [planner.starting_guess(family, task, motors, DEFAULT_STARTS[0], 0)]
+    run = planner.solve_family(task, family, 22, guess, tightening="local", lazy_means=True)
+    rms = max(c.ratio for c in run.solution.audit.checks if c.over_the_move)
+    assert not run.means and adaptive.MEANS_EAGER_RATIO < rms < 0.97
+    finer = BSplineFamily(5, np.linspace(0.0, 1.0, 7), 2)
+    carried = adaptive._carried(planner, run, finer, 12)
+    assert carried["lazy_means"] is False
+    with_means = planner.family_problem(finer, 12, means=True)
+    assert len(carried["multipliers"][0][1]) == with_means.blocks[-1].last
+    monkeypatch.setattr(adaptive, "MEANS_EAGER_RATIO", rms + 0.01)
+    carried = adaptive._carried(planner, run, finer, 12)
+    assert carried["lazy_means"] is True
+    assert len(carried["multipliers"][0][1]) == planner.family_problem(
+        finer, 12, means=False).blocks[-1].last
 
 
 # -- the second stage at μ = 1 ------------------------------------------------------------------

@@ -78,6 +78,26 @@ def test_the_objective_is_watched_and_an_unarmed_run_only_has_its_deadline(watch
         watch.arm("T")
 
 
+def test_armed_below_its_start_a_run_settles_only_under_its_first_value(watch):
+    bounds = ([0.1, -np.inf], [10.0, np.inf], [0.0], [1.0])
+    watch.arm("x0", *bounds, below_start=True)
+    # a warm start pushed inward: T rises from 1.0 to 1.2 and rests there, feasible
+    above = [watch.eval(iterate([t, 0.0], t, [0.5]))[0] for t in [1.0] + [1.2] * 8]
+    assert above == [0] * 9 and not watch.stopped
+    below = [watch.eval(iterate([0.9, 0.0], 0.9, [0.5]))[0] for _ in range(4)]
+    assert below == [0, 0, 0, 1] and watch.stopped
+    # the next run forgets the start and the rule
+    watch.arm("x0", *bounds)
+    assert [watch.eval(iterate([1.2, 0.0], 1.2, [0.5]))[0] for _ in range(4)] == [0, 0, 0, 1]
+
+
+def test_a_run_may_set_its_own_tolerance(watch):
+    bounds = ([0.1, -np.inf], [10.0, np.inf], [0.0], [1.0])
+    watch.arm("x0", *bounds, rtol=1e-3)  # 1e-4 relative per iteration settles now
+    steps = [watch.eval(iterate([1.5 * (1 + 1e-4 * k), 0.0], 1.5, [0.5]))[0] for k in range(4)]
+    assert steps == [0, 0, 0, 1] and watch.rtol == 1e-3
+
+
 def test_the_reference_with_settling_finds_the_same_time(tmp_path: Path):
     robot = emtraj.load_robot(double_integrator(tmp_path / "di", current=2.0))
     settled = reference_solution(robot, [0.0], [1.0], mu=1.0, max_intervals=80)

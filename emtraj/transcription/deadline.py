@@ -79,7 +79,8 @@ class Settled(Deadline):
     The value is T (x[0]) or the objective f. It has settled at an iterate where, over the last
     :attr:`window` iterations, it stayed within :attr:`rtol` (relative) of that iterate's, and
     every row of g and every variable is within :attr:`feasibility` of its bounds (the bounds of
-    the run, set by :meth:`arm`). :attr:`stopped` says whether the last run ended so.
+    the run, set by :meth:`arm`), and, if the run was armed so, the value is at or below the
+    first iterate's. :attr:`stopped` says whether the last run ended so.
     """
 
     def __init__(self, n_x: int, n_g: int, *, window: int = 10, rtol: float = 1e-9,
@@ -95,14 +96,25 @@ class Settled(Deadline):
         self.stopped = False
         self._values: deque[float] = deque(maxlen=self.window)
         self._bounds: tuple[np.ndarray, ...] | None = None
+        self.below_start = False
+        self._start = math.nan  # the value at the run's first iterate
 
     def arm(self, watch: str | None, lbx: Any = None, ubx: Any = None, lbg: Any = None,
-            ubg: Any = None) -> None:
+            ubg: Any = None, rtol: float | None = None, below_start: bool = False) -> None:
         """Watch the next run's ``watch`` (``"x0"``: T, or ``"f"``: the objective; None: only
-        the deadline) with these bounds.
+        the deadline) with these bounds, settling within ``rtol`` (None: the one given at
+        construction); with ``below_start``, only at a value at or below that of the run's
+        first iterate (a warm start's barrier may first push the iterates inward, where the
+        value rises and can rest for 10 iterations: SCARA task 2, μ = 0.6, 10 B-spline spans
+        from 6 spans' optimum J = 1.1478 s, settled at 1.2751 s after 14 iterations where
+        IPOPT went on to 1.1315 s).
         """
         if watch not in ("x0", "f", None):
             raise ValueError(f"watch must be 'x0', 'f' or None, got {watch!r}")
+        if rtol is not None:
+            self.rtol = float(rtol)
+        self.below_start = bool(below_start)
+        self._start = math.nan
         self._values.clear()
         self.stopped = False
         self.watch = watch or "x0"
@@ -119,8 +131,10 @@ class Settled(Deadline):
         values = dict(zip(names, arg, strict=True))
         x = np.asarray(values["x"]).ravel()
         value = float(x[0]) if self.watch == "x0" else float(values["f"])
+        if math.isnan(self._start):
+            self._start = value
         self._values.append(value)
-        if len(self._values) < self.window:
+        if len(self._values) < self.window or (self.below_start and not value <= self._start):
             return [0]
         if max(abs(v - value) for v in self._values) > self.rtol * max(abs(value), 1e-12):
             return [0]

@@ -55,7 +55,7 @@ from ..robot import Robot
 from ..signals import assemble_signals
 from ..splines import SPLINE_KINDS, Spline
 from ..threads import limit_solver_threads
-from .deadline import Deadline
+from .deadline import VALUE_SETTLED, Settled
 from .hull import HullBasis, SpeedHull
 from .pointwise import point_functions, pointwise_derivatives
 from .structured import structured_derivatives
@@ -137,7 +137,7 @@ class SplineTranscription(OnProblem):
         self.layout = ocp.layout(ends_as_parameters=True)
         self._build()
         self._solvers: dict[tuple[str, str, str, bool], ca.Function] = {}
-        self._deadline = Deadline(1 + self.n_free, self._nlp["g"].shape[0])
+        self._stop = Settled(1 + self.n_free, self._nlp["g"].shape[0])
         self._g_function: ca.Function | None = None
         self._pointwise: dict[str, ca.Function] | None = None
         self.build_time = time.perf_counter() - started
@@ -437,7 +437,7 @@ class SplineTranscription(OnProblem):
                     # "auto": a user's constraint that couples grid points
                     nlp_options.update(self._fallback_derivatives())
             if method == "ipopt":
-                nlp_options["iteration_callback"] = self._deadline
+                nlp_options["iteration_callback"] = self._stop
             limit_solver_threads()
             self._solvers[key] = ca.nlpsol(f"emtraj_{method}", plugin, self._nlp, nlp_options)
             self.build_time += time.perf_counter() - started
@@ -486,6 +486,7 @@ class SplineTranscription(OnProblem):
         duration_bounds: tuple[float, float] | None = None,
         multipliers: tuple[np.ndarray, np.ndarray] | None = None,
         deadline: float | None = None,
+        settle: float | None = None,
     ) -> RawResult:
         """Run the solver once from one starting guess.
 
@@ -494,7 +495,10 @@ class SplineTranscription(OnProblem):
         ``row_scale`` and ``duration_bounds`` as in :meth:`bounds`; ``multipliers``
         (``lam_x``, ``lam_g``) start IPOPT from that dual point too (``solver(warm=True)``);
         IPOPT stops at ``deadline`` (:func:`time.perf_counter`, s; status
-        ``User_Requested_Stop``, :mod:`~emtraj.transcription.deadline`).
+        ``User_Requested_Stop``, :mod:`~emtraj.transcription.deadline`). With ``settle`` (a
+        relative tolerance), the run also ends (status :data:`VALUE_SETTLED`) once T (μ = 1)
+        or J has stayed within it over the last 10 iterations, at or below its value at the
+        start, at an iterate feasible to 1e-6 (:class:`~emtraj.transcription.deadline.Settled`).
         """
         warm = multipliers is not None and method == "ipopt"
         solver = self.solver(method, derivatives=derivatives, options=solver_options, warm=warm)
@@ -506,11 +510,15 @@ class SplineTranscription(OnProblem):
             assert multipliers is not None
             duals = {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
         started = time.perf_counter()
-        self._deadline.at = math.inf if deadline is None else deadline
+        lbx, ubx = bounds["lbx"], bounds["ubx"]
+        self._stop.arm(None if settle is None else "x0" if task.mu >= 1.0 else "f",
+                           lbx, ubx, bounds["lbg"], bounds["ubg"], rtol=settle,
+                           below_start=True)
+        self._stop.at = math.inf if deadline is None else deadline
         try:
             out = solver(x0=x0, p=self.parameters(task, motors), **bounds, **duals)
         finally:
-            self._deadline.at = math.inf
+            self._stop.at = math.inf
             interrupt.check()  # CasADi ends the solve on SIGINT/SIGTERM but swallows it
         elapsed = time.perf_counter() - started
         try:
@@ -523,7 +531,8 @@ class SplineTranscription(OnProblem):
             free_points=x[1:].reshape((self.spline.n_free, self.robot.dof), order="F"),
             cost=float(out["f"]),
             success=bool(stats.get("success", False)),
-            status=str(stats.get("return_status", "")),
+            status=(VALUE_SETTLED if self._stop.stopped
+                    else str(stats.get("return_status", ""))),
             iterations=int(stats.get("iter_count", -1)),
             solve_time=elapsed,
             start_index=start_index,
