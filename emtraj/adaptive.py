@@ -139,8 +139,9 @@ SECOND_STAGE_MIN_SECONDS = 1.0
 #: creeps on for hundreds at 0.1 s each on the arms (Panda over top, 6 spans: 0.3934 ->
 #: 0.3204 s in 50 iterations, 0.3190 s after 150 more); the next level goes on from where
 #: this one stopped, and every plan is audited all the same. With 1e-6 that move's 6 spans
-#: took the whole 55 s budget and the plan stayed on level 0's 0.3934 s; with 1e-4 it ends at
-#: 0.3119 s on 10 spans; the SCARA's nine Table 2 cases end on the same plans to 4 digits
+#: took the whole 55 s budget and the plan stayed on level 0's 0.3934 s; with 1e-4 it ended at
+#: 0.3119 s on 10 spans (both measured with a form of the current rows not kept). With it and
+#: :data:`LEVEL_SETTLE_RTOL` the SCARA's nine Table 2 cases stay within 0.5 % of the optimum
 #: (``benchmarks/benchmark_adaptive.py``).
 REFINED_IPOPT: Mapping[str, Any] = MappingProxyType({
     "max_iter": REFINED_MAX_ITER, "acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-4,
@@ -422,9 +423,10 @@ def _solve_level(planner: Planner, task: Task, family: Spline, intervals: int,
                  ) -> FamilyRun:
     """One level's :meth:`~emtraj.solve.Planner.solve_family`. Level 0 (``first``) is solved
     from the first starting guess alone, and from the others only when that gives no audited
-    plan: on the SCARA's nine Table 2 cases both guesses led to the same plans (to 4 digits),
-    on the UR5 lift, Panda over top and Panda fold lift to the same T_f (to 5 digits), and the
-    second took as long again (fold lift: 8.7 and 6.1 s).
+    plan: on the UR5 lift, Panda over top and Panda fold lift both guesses led to the same T_f
+    (to 5 digits), and the second took as long again (fold lift: 8.7 and 5.9 s); with one (and
+    the other changes of the same day) the SCARA's nine Table 2 cases stay within 0.5 % of the
+    optimum, seven on the same plans to 4 digits, two 0.01–0.04 % shorter.
     """
     if not first or len(guesses) < 2:
         return planner.solve_family(task, family, intervals, guesses, **options)
@@ -442,8 +444,8 @@ def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals:
     (once they joined the NLP they stay; they join now if one of them reached
     :data:`MEANS_EAGER_RATIO`), its speed hull (it stays too) and its multipliers, carried to
     the new grid (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening
-    is not carried: on the finer grid the old peaks between points are mostly grid points, and the
-    old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
+    is not carried: on the finer grid the old peaks between points are mostly grid points, and
+    the old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
     """
     means = run.means or any(c.over_the_move and c.ratio > MEANS_EAGER_RATIO
                              for c in run.solution.audit.checks)

@@ -56,8 +56,10 @@ from .transcription.hull import NO_HULL, SpeedHull
 #: Segment counts tried when ``segments=None``: the paper's results use at most 7 control points.
 SEGMENT_SEARCH = {"quintic": (2, 3, 4, 5, 6), "cubic": (3, 4, 5, 6, 7)}
 
-#: The adaptive strategy solves its first level from this many of the starting guesses (the
-#: minimum-jerk ones of :data:`DEFAULT_STARTS`); later levels start from the previous level.
+#: The adaptive strategy's first level takes this many of the starting guesses (the
+#: minimum-jerk ones of :data:`DEFAULT_STARTS`), the second only when the first gives no
+#: audited plan (:func:`emtraj.adaptive._solve_level`); later levels start from the previous
+#: level.
 ADAPTIVE_STARTS = 2
 
 #: IPOPT / sqpmethod return statuses taken as converged.

@@ -104,10 +104,11 @@ class Settled(Deadline):
         """Watch the next run's ``watch`` (``"x0"``: T, or ``"f"``: the objective; None: only
         the deadline) with these bounds, settling within ``rtol`` (None: the one given at
         construction); with ``below_start``, only at a value at or below that of the run's
-        first iterate (a warm start's barrier may first push the iterates inward, where the
-        value rises and can rest for 10 iterations: SCARA task 2, μ = 0.6, 10 B-spline spans
-        from 6 spans' optimum J = 1.1478 s, settled at 1.2751 s after 14 iterations where
-        IPOPT went on to 1.1315 s).
+        first iterate: a run started from a good point (a coarser level's optimum) that rests
+        above it has not improved on it yet (a run from a poor point can rest for 10 iterations
+        far from its optimum: on a SCARA task at μ = 0.6 one settled at J = 1.2751 s after 14
+        iterations, below its start's 1.3390 s, where IPOPT went on to 1.1315 s; the adaptive
+        levels start from the last level's optimum).
         """
         if watch not in ("x0", "f", None):
             raise ValueError(f"watch must be 'x0', 'f' or None, got {watch!r}")

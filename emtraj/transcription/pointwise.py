@@ -17,9 +17,9 @@ and shared by every spline family and grid of it: a refined level costs no symbo
 differentiation at all, and CasADi's colouring of the whole NLP (whose cost grows with the
 spans) is not needed. That sparsity carries into IPOPT's KKT systems (Panda base swing, 6
 spans, the same 30 iterations: 2.2 s in IPOPT's own work against 4.2 s with the point
-Jacobian dense; 12 spans: 0.8–0.9 against 1.0–1.3 s per run). A row over the whole move that is a mean of
-one value per point (the RMS current squared, mean(I²)/Ī_c² of eq. 14f, as a B-spline NLP
-states it: :meth:`~emtraj.constraints.Constraint.mean_rows`) is the quadrature sum
+Jacobian dense; 12 spans: 0.8–0.9 against 1.0–1.3 s per run). A row over the whole move that
+is a mean of one value per point (the RMS current squared, mean(I²)/Ī_c² of eq. 14f, as a
+B-spline NLP states it: :meth:`~emtraj.constraints.Constraint.mean_rows`) is the quadrature sum
 Σ_k w_k of that value's point rows: its Jacobian row is Σ_k w_k ∂g_k/∂u E_k and its multiplier
 enters each point's Lagrangian times w_k, so it couples no two points either (the RMS ratio
 itself, a square root of the sum, would add a dense rank-one term to the Hessian); other rows

@@ -510,10 +510,9 @@ class SplineTranscription(OnProblem):
             assert multipliers is not None
             duals = {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
         started = time.perf_counter()
-        lbx, ubx = bounds["lbx"], bounds["ubx"]
         self._stop.arm(None if settle is None else "x0" if task.mu >= 1.0 else "f",
-                           lbx, ubx, bounds["lbg"], bounds["ubg"], rtol=settle,
-                           below_start=True)
+                       bounds["lbx"], bounds["ubx"], bounds["lbg"], bounds["ubg"],
+                       rtol=settle, below_start=True)
         self._stop.at = math.inf if deadline is None else deadline
         try:
             out = solver(x0=x0, p=self.parameters(task, motors), **bounds, **duals)
