@@ -9,8 +9,9 @@ levels, each solved and audited by :meth:`emtraj.solve.Planner.solve_family` lik
 family:
 
 1. level 0: the paper's quintic on :attr:`AdaptiveOptions.initial_segments` uniform segments
-   (or uniform B-spline spans, :attr:`AdaptiveOptions.initial_family`), solved from the
-   planner's starting guesses, the best plan that passes the dense audit kept; a C4 quintic
+   (or uniform B-spline spans, :attr:`AdaptiveOptions.initial_family`), solved from the first
+   of the planner's starting guesses (from the others when it gives no plan that passes the
+   dense audit); a C4 quintic
    *is* a C2 quintic B-spline on the same breakpoints, so the next level starts from it
    exactly;
 2. each next level splits, at its middle, every span in which a limit of eq. (14) changes
@@ -101,6 +102,15 @@ REFINED_MAX_REFINEMENTS = 6
 #: level, refined from those 20 spans and started from the 11, goes on improving).
 WORSE_LEVELS = 1
 
+#: A limit over the whole move (the RMS current, eq. 14f) whose audited ratio on the best level
+#: exceeds this joins the next level's NLP from its start [-] (below it, only when that level's
+#: own audit finds it near its bound, ``lazy_means``): a finer family cuts T_f, and the RMS
+#: current grows as T_f falls (UR5 lift: 0.93 at level 0's 0.679 s, 1.21 at the 0.554 s of
+#: 6 spans solved without it, 300 IPOPT iterations and 30 s spent before the audit put it in).
+#: On the pointwise derivatives of the refined levels (:mod:`emtraj.transcription.pointwise`)
+#: its rows are quadrature sums that couple no two grid points.
+MEANS_EAGER_RATIO = 0.5
+
 #: Grid intervals per span by default (at μ < 1).
 POINTS_PER_SEGMENT = 4
 
@@ -122,16 +132,29 @@ SECOND_STAGE_SHARE = 0.15
 SECOND_STAGE_MIN_SECONDS = 1.0
 
 #: IPOPT options of the refined levels, which start from the previous level's optimum: also
-#: stop where the objective has changed by less than 1e-6 (relative) in each of 10 iterations
-#: in a row at an overall error below 1e-2 (IPOPT's "acceptable" level). Minimum time on a
-#: finer family gains most of its T_f in tens of iterations, then creeps on for hundreds
-#: (UR5 lift, 6 spans: 0.6794 -> 0.5545 s in 20 iterations, 0.5545 -> 0.5544 s in 350 more);
-#: the plan is audited all the same (SCARA task 1, μ = 1: 1.0042 x optimum in 50 s against
-#: 1.0089 in 73 s without).
+#: stop where the objective has changed by less than 1e-4 (relative) in each of 10 iterations
+#: in a row at an overall error below 1e-2 (IPOPT's "acceptable" level) and an iterate feasible
+#: to 1e-6 (IPOPT's own acceptable violation, 1e-2, would hand the audit a plan 1 % over a
+#: limit). Minimum time on a finer family gains most of its T_f in tens of iterations, then
+#: creeps on for hundreds at 0.1 s each on the arms (Panda over top, 6 spans: 0.3934 ->
+#: 0.3204 s in 50 iterations, 0.3190 s after 150 more); the next level goes on from where
+#: this one stopped, and every plan is audited all the same. With 1e-6 that move's 6 spans
+#: took the whole 55 s budget and the plan stayed on level 0's 0.3934 s; with 1e-4 it ended at
+#: 0.3119 s on 10 spans (both measured with a form of the current rows not kept). With it and
+#: :data:`LEVEL_SETTLE_RTOL` the SCARA's nine Table 2 cases stay within 0.5 % of the optimum
+#: (``benchmarks/benchmark_adaptive.py``).
 REFINED_IPOPT: Mapping[str, Any] = MappingProxyType({
-    "max_iter": REFINED_MAX_ITER, "acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-6,
-    "acceptable_iter": 10,
+    "max_iter": REFINED_MAX_ITER, "acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-4,
+    "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 10,
 })
+
+#: A refined level's IPOPT runs (and their repairs) also end once T (μ = 1) or J has stayed
+#: within this fraction over 10 iterations at an iterate feasible to 1e-6 [-]
+#: (:class:`~emtraj.transcription.deadline.Settled`): a plain rule where IPOPT's acceptable
+#: test waits for its overall error too. Panda over top, 6 spans from level 0's 0.3934 s:
+#: 3e-4 ends the run after 49 of IPOPT's 223 iterations at 0.3196 s (IPOPT: 0.3183 s), 1e-4
+#: after 121 at 0.3186 s; the 20 s saved go to the finer levels, which start from it.
+LEVEL_SETTLE_RTOL = 3e-4
 
 #: The second stage at μ = 1 keeps T_f within this fraction above the first stage's [-].
 SECOND_STAGE_TOLERANCE = 1e-3
@@ -297,6 +320,7 @@ def plan_adaptive(
     stopped_by = "levels"
     carried: dict[str, Any] = {}  # the best level's duals and means, for the next
     worse = 0  # levels in a row worse than the best
+    first_starts = 0  # the starting guesses level 0 was solved from
     for level in range(options.max_levels + 1):
         report("level", f"adaptive refinement, level {level}: {_label(family)}, "
                f"{family.segments} segments")
@@ -304,11 +328,12 @@ def plan_adaptive(
         if level > 0:
             level_options = _refined_options(solver, solver_options, levels_budget, started)
             level_common = common | {"max_refinements": min(max_refinements,
-                                                            REFINED_MAX_REFINEMENTS)}
+                                                            REFINED_MAX_REFINEMENTS),
+                                     "settle": LEVEL_SETTLE_RTOL}
         try:
-            run = planner.solve_family(
-                task, family, _intervals(family, options, task.mu), guesses,
-                solver_options=level_options, warm=True,
+            run = _solve_level(
+                planner, task, family, _intervals(family, options, task.mu), guesses,
+                first=level == 0, solver_options=level_options, warm=True,
                 deadline=_deadline(levels_budget, started) if level else None,
                 unfinished=level > 0,
                 **(level_common | carried),
@@ -323,6 +348,8 @@ def plan_adaptive(
                           else "infeasible_level")
             break
         outcome = run.solution
+        if level == 0:
+            first_starts = outcome.stats.starts
         levels.append(RefinementLevel(
             family.segments, outcome.cost, outcome.duration, True,
             outcome.stats.solve_time, outcome.stats.build_time,
@@ -386,22 +413,44 @@ def plan_adaptive(
         build_time += second.get("build_time", 0.0)
     stats = dataclasses.replace(
         solution.stats, solve_time=solve_time, build_time=build_time,
-        segments_tried=len(levels), starts=len(starts),
+        segments_tried=len(levels), starts=first_starts,
     )
     return dataclasses.replace(solution, stats=stats, metadata=solution.metadata | metadata)
+
+
+def _solve_level(planner: Planner, task: Task, family: Spline, intervals: int,
+                 guesses: Sequence[tuple[float, np.ndarray]], *, first: bool, **options: Any
+                 ) -> FamilyRun:
+    """One level's :meth:`~emtraj.solve.Planner.solve_family`. Level 0 (``first``) is solved
+    from the first starting guess alone, and from the others only when that gives no audited
+    plan: on the UR5 lift, Panda over top and Panda fold lift both guesses led to the same T_f
+    (to 5 digits), and the second took as long again (fold lift: 8.7 and 5.9 s); with one (and
+    the other changes of the same day) the SCARA's nine Table 2 cases stay within 0.5 % of the
+    optimum, seven on the same plans to 4 digits, two 0.01–0.04 % shorter.
+    """
+    if not first or len(guesses) < 2:
+        return planner.solve_family(task, family, intervals, guesses, **options)
+    try:
+        return planner.solve_family(task, family, intervals, guesses[:1], **options)
+    except InfeasibleTrajectoryError:
+        report("start", "level 0: no audited plan from the first starting guess; "
+               f"trying the other {len(guesses) - 1}")
+        return planner.solve_family(task, family, intervals, guesses[1:], **options)
 
 
 def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals: int
              ) -> dict[str, Any]:
     """What the next level's solve takes from the best run so far: its limits over the move
-    and its speed hull (once they joined the NLP they stay) and its multipliers, carried to the
-    new grid (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening is not
-    carried: on the finer grid the old peaks between points are mostly grid points, and the
-    old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
+    (once they joined the NLP they stay; they join now if one of them reached
+    :data:`MEANS_EAGER_RATIO`), its speed hull (it stays too) and its multipliers, carried to
+    the new grid (:func:`~emtraj.transcription.carry.carried_multipliers`). Its row tightening
+    is not carried: on the finer grid the old peaks between points are mostly grid points, and
+    the old factors cost T_f (SCARA task 3, μ = 1: 0.8124 s with them, 0.8090 s without).
     """
-    problem = planner.family_problem(family, intervals, means=run.means,
-                                     speed_hull=run.speed_hull)
-    out: dict[str, Any] = {"lazy_means": not run.means, "speed_hull": run.speed_hull}
+    means = run.means or any(c.over_the_move and c.ratio > MEANS_EAGER_RATIO
+                             for c in run.solution.audit.checks)
+    problem = planner.family_problem(family, intervals, means=means, speed_hull=run.speed_hull)
+    out: dict[str, Any] = {"lazy_means": not means, "speed_hull": run.speed_hull}
     if run.result.lam_x is not None and run.result.lam_g is not None:
         out["multipliers"] = [carried_multipliers(problem, run.problem, run.result.lam_x,
                                                   run.result.lam_g)]

@@ -50,13 +50,16 @@ from .splines import SPLINE_KINDS, Spline, make_spline
 from .trajectory import Solution, SolverStats
 from .transcription import RawResult, SplineTranscription
 from .transcription.carry import carried_multipliers
+from .transcription.deadline import VALUE_SETTLED
 from .transcription.hull import NO_HULL, SpeedHull
 
 #: Segment counts tried when ``segments=None``: the paper's results use at most 7 control points.
 SEGMENT_SEARCH = {"quintic": (2, 3, 4, 5, 6), "cubic": (3, 4, 5, 6, 7)}
 
-#: The adaptive strategy solves its first level from this many of the starting guesses (the
-#: minimum-jerk ones of :data:`DEFAULT_STARTS`); later levels start from the previous level.
+#: The adaptive strategy's first level takes this many of the starting guesses (the
+#: minimum-jerk ones of :data:`DEFAULT_STARTS`), the second only when the first gives no
+#: audited plan (:func:`emtraj.adaptive._solve_level`); later levels start from the previous
+#: level.
 ADAPTIVE_STARTS = 2
 
 #: IPOPT / sqpmethod return statuses taken as converged.
@@ -416,6 +419,7 @@ class Planner(OnProblem):
         unfinished: bool = False,
         speed_hull: SpeedHull = NO_HULL,
         hull_after: int | None = HULL_AFTER_TIGHTENINGS,
+        settle: float | None = None,
     ) -> FamilyRun:
         """The best audited plan of one spline family, from the starting guesses, with the NLP
         and solver run it came from.
@@ -469,6 +473,10 @@ class Planner(OnProblem):
                 excess between grid points of a B-spline family is repaired by a speed hull (0:
                 at the first excess; None: never, the grid is tightened as for any limit; for
                 comparisons, ``benchmarks/benchmark_speed_hull.py``).
+            settle: End every IPOPT run once T (μ = 1) or J has stayed within this relative
+                tolerance over 10 iterations at a feasible iterate (status ``Value_Settled``,
+                :class:`~emtraj.transcription.deadline.Settled`; its plan is audited like a
+                converged one); None: IPOPT's own tests only.
 
         Raises:
             InfeasibleTrajectoryError: No run converged, or none passed the audit after the
@@ -479,7 +487,8 @@ class Planner(OnProblem):
             raise TaskError(f"unknown tightening {tightening!r}; use 'constraint' or 'local'")
         how: dict[str, Any] = {"method": solver, "motors": motors, "derivatives": derivatives,
                                "solver_options": solver_options,
-                               "duration_bounds": duration_bounds, "deadline": deadline}
+                               "duration_bounds": duration_bounds, "deadline": deadline,
+                               "settle": settle}
         means = not lazy_means
         hull = speed_hull
         speed_tightened: dict[int, int] = {}  # tightenings of each joint's motor speed here
@@ -504,7 +513,8 @@ class Planner(OnProblem):
         solved_on = problem  # the NLP the runs in ``results`` solved
         while True:
             converged = [r for r in results
-                         if r.status in CONVERGED or (unfinished and r.status in UNFINISHED)]
+                         if r.status in CONVERGED or r.status == VALUE_SETTLED
+                         or (unfinished and r.status in UNFINISHED)]
             if not converged:
                 what = (f"{len(results)} starting guesses" if not refinements
                         else f"the {len(results)} re-solves after grid refinement {refinements}")
