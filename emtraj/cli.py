@@ -627,7 +627,8 @@ def _plan(args) -> int:
     print(f"  transfer time T_f = {solution.duration:.4f} s, cost J = {solution.cost:.4f} s "
           f"(energy term {solution.energy:.4f} s)")
     print(f"  solve {solution.stats.solve_time:.2f} s, build {solution.stats.build_time:.2f} s, "
-          f"{solution.stats.starts} starts, {solution.stats.grid_points}-point grid")
+          f"{solution.stats.starts} start{'' if solution.stats.starts == 1 else 's'}, "
+          f"{solution.stats.grid_points}-point grid")
     print(f"  set by: {describe_binding(solution.binding)}")
     if gap is not None:
         print(f"  optimality gap: {gap.describe()}")
