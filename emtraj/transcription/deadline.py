@@ -91,6 +91,7 @@ class Settled(Deadline):
         """
         super().__init__(n_x, n_g)
         self.window, self.rtol = int(window), float(rtol)
+        self._rtol = self.rtol  # the construction's, for runs armed without their own
         self.feasibility = float(feasibility)
         self.watch = "x0"
         self.stopped = False
@@ -112,8 +113,7 @@ class Settled(Deadline):
         """
         if watch not in ("x0", "f", None):
             raise ValueError(f"watch must be 'x0', 'f' or None, got {watch!r}")
-        if rtol is not None:
-            self.rtol = float(rtol)
+        self.rtol = self._rtol if rtol is None else float(rtol)
         self.below_start = bool(below_start)
         self._start = math.nan
         self._values.clear()
