@@ -14,6 +14,11 @@ minimum-jerk guess) in a fresh process per thread count of the BLAS under MUMPS
 (``EMTRAJ_BLAS_THREADS``, :mod:`emtraj.threads`), first on the otherwise idle machine, then with a
 busy process spinning on another core (``--no-busy`` skips that); wall and CPU seconds of the run.
 
+Part 3, point threads: the pointwise Hessian and Jacobian of the Panda's 22-span B-spline NLP
+(6 intervals per span, as the adaptive level of that size builds it) in a fresh process per
+``EMTRAJ_POINT_THREADS`` (1, 2; :func:`emtraj.threads.point_map`), idle and beside a busy
+process: milliseconds per call (median), and whether the Hessian is the same to the last bit.
+
 Run from the repository root (the compile cache of :mod:`emtraj.codegen` warm, else the first
 pointwise build includes compiling)::
 
@@ -38,6 +43,7 @@ import casadi as ca
 import numpy as np
 
 import emtraj
+import emtraj.threads
 from emtraj.bspline import BSplineFamily
 from emtraj.constraints import DEFAULT_CONSTRAINTS
 from emtraj.ocp import Task
@@ -142,6 +148,52 @@ def one_run() -> dict:
             "threads": os.environ.get("EMTRAJ_BLAS_THREADS", "")}
 
 
+def point_run(calls: int) -> dict:
+    """Part 3 in this process (``EMTRAJ_POINT_THREADS`` read when the functions are built)."""
+    robot = load("panda")
+    instant = tuple(c for c in DEFAULT_CONSTRAINTS if not c.over_the_move)
+    ocp = emtraj.OptimalControlProblem(robot, instant)
+    nlp = emtraj.SplineTranscription(ocp, BSplineFamily.uniform(22, 5, 2), 6)
+    functions = nlp.pointwise_functions()
+    rng = np.random.default_rng(0)
+    x = np.concatenate([[0.3], rng.uniform(-1.0, 1.0, nlp.n_free)])
+    p = nlp.parameters(Task(rng.uniform(-1, 1, robot.dof), rng.uniform(-1, 1, robot.dof), 1.0))
+    lam_g = rng.normal(size=nlp.nlp["g"].shape[0])
+    args_h, args_j = (x, p, 0.7, lam_g), (x, p)
+    hess = np.asarray(ca.DM(functions["hess_lag"](*args_h)))
+    return {"hess_ms": per_call_ms(functions["hess_lag"], args_h, calls),
+            "jac_ms": per_call_ms(functions["jac_g"], args_j, calls),
+            "points": nlp.n_points,
+            "hess": hess.ravel().tolist(), "threads": emtraj.threads.point_threads()}
+
+
+def part_point_threads(busy: bool, calls: int) -> None:
+    print(f"\n{'load':<22} {'point threads':>13} {'points':>6} {'hess [ms]':>10} "
+          f"{'jac [ms]':>9} {'same Hessian':>12}")
+    loads = [("idle", False)] + ([("a busy process beside", True)] if busy else [])
+    for label, with_busy in loads:
+        stop = multiprocessing.Event()
+        spinner = multiprocessing.Process(target=spin, args=(stop,)) if with_busy else None
+        if spinner is not None:
+            spinner.start()
+        try:
+            first = None
+            for threads in ("1", "2"):
+                env = dict(os.environ, EMTRAJ_POINT_THREADS=threads)
+                out = subprocess.run([sys.executable, __file__, "--point-run",
+                                      "--calls", str(calls)], env=env,
+                                     capture_output=True, text=True, check=True)
+                row = json.loads(out.stdout.strip().splitlines()[-1])
+                first = first or row["hess"]
+                same = "yes" if row["hess"] == first else "NO"
+                print(f"{label:<22} {row['threads']:>13} {row['points']:>6} "
+                      f"{row['hess_ms']:>10.2f} {row['jac_ms']:>9.2f} {same:>12}")
+        finally:
+            if spinner is not None:
+                stop.set()
+                spinner.join()
+
+
 def spin(stop) -> None:
     while not stop.is_set():
         sum(range(10_000))
@@ -175,13 +227,18 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=20, help="calls per timing (median)")
     parser.add_argument("--no-busy", action="store_true", help="skip the run beside a busy core")
     parser.add_argument("--one-run", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--point-run", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one_run:
         print(json.dumps(one_run()))
         return
+    if args.point_run:
+        print(json.dumps(point_run(args.calls)))
+        return
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
     part_derivatives(args.calls)
     part_threads(not args.no_busy)
+    part_point_threads(not args.no_busy, args.calls)
     print(f"load average at end {os.getloadavg()[0]:.2f}")
 
 

@@ -120,6 +120,14 @@ POINTS_PER_SEGMENT = 4
 #: 60 s budget; at μ < 1, 6 intervals take up to twice as long for 0.1–0.3 % of J).
 MIN_TIME_POINTS_PER_SEGMENT = 6
 
+#: A refined level whose repairs end without a plan that passes the audit (its current peaking
+#: between grid points, again and again, by up to 8 %) is solved once more on this many times
+#: its grid intervals per span, as are the levels after it; a second failure ends the
+#: refinement. UR5 base+wrists, 17 spans of 6 intervals: six repairs (8.3 %, 8.2 %, ... 1.7 %
+#: over the current limit between grid points), then the refinement stopped at 10 spans'
+#: 1.0093 s with half the time budget left.
+DENSER_GRID = 2
+
 #: The least wall time [s] a refined solve is given when the time budget is nearly spent.
 MIN_SOLVE_SECONDS = 1.0
 
@@ -272,6 +280,8 @@ class RefinementLevel:
     speed_hull: tuple[str, ...] = ()
     """The joints whose motor-speed limit the level's NLP held on p'(τ)'s control points
     somewhere (:mod:`emtraj.transcription.hull`)."""
+    intervals: int = 0
+    """Grid intervals per span of the level's NLP."""
 
 
 def plan_adaptive(
@@ -294,7 +304,8 @@ def plan_adaptive(
     when a budget stopped the refinement first) and ``"stopped_by"`` (``"tolerance"``,
     ``"max_segments"``, ``"time_budget"``, ``"levels"``, ``"no_split"``, ``"no_gain"``:
     :data:`WORSE_LEVELS` + 1 levels in a row were worse than the best, or
-    ``"infeasible_level"``: a refined level passed no audit), and at μ = 1 ``"second_stage"``.
+    ``"infeasible_level"``: a refined level passed no audit, also on :data:`DENSER_GRID` times
+    its grid), and at μ = 1 ``"second_stage"``.
 
     Raises:
         TaskError: An option out of range.
@@ -321,6 +332,7 @@ def plan_adaptive(
     carried: dict[str, Any] = {}  # the best level's duals and means, for the next
     worse = 0  # levels in a row worse than the best
     first_starts = 0  # the starting guesses level 0 was solved from
+    density = 1  # grid intervals per span, times _intervals' (DENSER_GRID after a failure)
     for level in range(options.max_levels + 1):
         report("level", f"adaptive refinement, level {level}: {_label(family)}, "
                f"{family.segments} segments")
@@ -330,9 +342,10 @@ def plan_adaptive(
             level_common = common | {"max_refinements": min(max_refinements,
                                                             REFINED_MAX_REFINEMENTS),
                                      "settle": LEVEL_SETTLE_RTOL}
+        intervals = _intervals(family, options, task.mu, density)
         try:
             run = _solve_level(
-                planner, task, family, _intervals(family, options, task.mu), guesses,
+                planner, task, family, intervals, guesses,
                 first=level == 0, solver_options=level_options, warm=True,
                 deadline=_deadline(levels_budget, started) if level else None,
                 unfinished=level > 0,
@@ -341,11 +354,22 @@ def plan_adaptive(
         except InfeasibleTrajectoryError as exc:
             if best is None:
                 raise
-            # a refined level that passes no audit ends the refinement: the best so far stands
             levels.append(RefinementLevel(family.segments, math.inf, math.nan, False, 0.0, 0.0,
-                                          str(exc)))
-            stopped_by = ("time_budget" if _spent(levels_budget, started)
-                          else "infeasible_level")
+                                          str(exc), intervals=intervals))
+            if _spent(levels_budget, started):
+                stopped_by = "time_budget"
+                break
+            if density == 1:
+                # its peaks between grid points outran the repairs: the same family again, on
+                # a denser grid (and the levels after it), from the same start
+                density = DENSER_GRID
+                denser = _intervals(family, options, task.mu, density)
+                report("level", f"{family.segments} segments: no audited plan on {intervals} "
+                       f"grid intervals per span; again on {denser}")
+                carried = _carried(planner, best, family, denser)
+                continue
+            # a second refined level that passes no audit ends the refinement: the best stands
+            stopped_by = "infeasible_level"
             break
         outcome = run.solution
         if level == 0:
@@ -354,6 +378,7 @@ def plan_adaptive(
             family.segments, outcome.cost, outcome.duration, True,
             outcome.stats.solve_time, outcome.stats.build_time,
             speed_hull=tuple(planner.robot.joint_names[j] for j in run.speed_hull.joints),
+            intervals=intervals,
         ))
         previous = best
         if best is None or outcome.cost < best.solution.cost:
@@ -380,7 +405,8 @@ def plan_adaptive(
             break
         guesses = [(best.solution.duration,
                     refined.project(best.solution.spline, best.solution.waypoints)[1:-1])]
-        carried = _carried(planner, best, refined, _intervals(refined, options, task.mu))
+        carried = _carried(planner, best, refined,
+                           _intervals(refined, options, task.mu, density))
         family = refined
     assert best is not None
     metadata: dict[str, Any] = {
@@ -406,8 +432,7 @@ def plan_adaptive(
         deadline = _deadline(options, started)
         if deadline is not None:
             deadline = max(deadline, time.perf_counter() + floor)
-        solution, second = _second_stage(planner, task, best, common, best_options, options,
-                                         deadline)
+        solution, second = _second_stage(planner, task, best, common, best_options, deadline)
         metadata["second_stage"] = second
         solve_time += second.get("solve_time", 0.0)
         build_time += second.get("build_time", 0.0)
@@ -495,14 +520,14 @@ def _refined_options(
     return merged({"ipopt": ipopt}, solver_options)
 
 
-def _intervals(family: Spline, options: AdaptiveOptions, mu: float) -> int:
+def _intervals(family: Spline, options: AdaptiveOptions, mu: float, density: int = 1) -> int:
     """Grid intervals per span: at least ``points_per_segment`` (by default
     :data:`POINTS_PER_SEGMENT`, :data:`MIN_TIME_POINTS_PER_SEGMENT` at μ = 1), and about
-    ``min_points`` in all.
+    ``min_points`` in all; ``density`` times that (an even number).
     """
     least = options.points_per_segment or (
         MIN_TIME_POINTS_PER_SEGMENT if mu == 1.0 else POINTS_PER_SEGMENT)
-    per_segment = max(least, int(np.ceil(options.min_points / family.segments)))
+    per_segment = density * max(least, int(np.ceil(options.min_points / family.segments)))
     return per_segment + per_segment % 2
 
 
@@ -549,8 +574,7 @@ def _refine(best: Solution, options: AdaptiveOptions) -> BSplineFamily | None:
 
 def _second_stage(
     planner: Planner, task: Task, first_run: FamilyRun, common: dict[str, Any],
-    solver_options: Mapping[str, Any] | None, options: AdaptiveOptions,
-    deadline: float | None,
+    solver_options: Mapping[str, Any] | None, deadline: float | None,
 ) -> tuple[Solution, dict[str, Any]]:
     """Minimise the energy of eq. (12) with T_f in [T*, T* (1 + tolerance)] on the NLP of the
     minimum-time run ``first_run``, started from its primal-dual point and row tightening; its
@@ -563,12 +587,13 @@ def _second_stage(
     # the same NLP: its row tightening and multipliers hold as they are (the multipliers are
     # those of the minimum-time objective; with them IPOPT stays near the first plan)
     warm: dict[str, Any] = {"row_scale": first_run.row_scale, "lazy_means": not first_run.means,
-                            "speed_hull": first_run.speed_hull}
+                            "speed_hull": first_run.speed_hull,
+                            "extra_points": first_run.problem.extra_points}
     if first_run.result.lam_x is not None and first_run.result.lam_g is not None:
         warm["multipliers"] = [(first_run.result.lam_x, first_run.result.lam_g)]
     try:
         second = planner.solve_family(
-            energy_task, family, _intervals(family, options, task.mu),
+            energy_task, family, first_run.problem.intervals_per_segment,
             [(first.duration, first.waypoints[1:-1])], duration_bounds=bounds,
             solver_options=solver_options, warm=True, deadline=deadline, unfinished=True,
             **(common | warm),

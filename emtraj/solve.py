@@ -49,7 +49,7 @@ from .robot import Robot
 from .splines import SPLINE_KINDS, Spline, make_spline
 from .trajectory import Solution, SolverStats
 from .transcription import RawResult, SplineTranscription
-from .transcription.carry import carried_multipliers
+from .transcription.carry import carried_multipliers, carried_row_scale
 from .transcription.deadline import VALUE_SETTLED
 from .transcription.hull import NO_HULL, SpeedHull
 
@@ -419,6 +419,7 @@ class Planner(OnProblem):
         unfinished: bool = False,
         speed_hull: SpeedHull = NO_HULL,
         hull_after: int | None = HULL_AFTER_TIGHTENINGS,
+        extra_points: Sequence[float] = (),
         settle: float | None = None,
     ) -> FamilyRun:
         """The best audited plan of one spline family, from the starting guesses, with the NLP
@@ -473,6 +474,9 @@ class Planner(OnProblem):
                 excess between grid points of a B-spline family is repaired by a speed hull (0:
                 at the first excess; None: never, the grid is tightened as for any limit; for
                 comparisons, ``benchmarks/benchmark_speed_hull.py``).
+            extra_points: Further grid points [0, 1] of the NLP from the start (e.g. those the
+                run of another objective on the same family ended with, with its
+                ``row_scale``).
             settle: End every IPOPT run once T (μ = 1) or J has stayed within this relative
                 tolerance over 10 iterations at a feasible iterate (status ``Value_Settled``,
                 :class:`~emtraj.transcription.deadline.Settled`; its plan is audited like a
@@ -493,8 +497,8 @@ class Planner(OnProblem):
         hull = speed_hull
         speed_tightened: dict[int, int] = {}  # tightenings of each joint's motor speed here
         duals = [multipliers[i] if i < len(multipliers) else None for i in range(len(guesses))]
-        problem, build_time = self._problem_timed(spline, intervals, (), means, how,
-                                                  warm=any(d is not None for d in duals),
+        problem, build_time = self._problem_timed(spline, intervals, tuple(extra_points), means,
+                                                  how, warm=any(d is not None for d in duals),
                                                   speed_hull=hull)
         if row_scale is not None and len(row_scale) != problem.blocks[-1].last:
             raise TaskError(f"row_scale has {len(row_scale)} rows; the NLP has "
@@ -533,14 +537,15 @@ class Planner(OnProblem):
                 # a limit over the whole move comes near its bound: put it into the NLP, and
                 # re-solve from the last runs' primal and dual points (the new rows' duals 0)
                 means = True
-                problem, seconds = self._problem_timed(spline, intervals, (), means, how,
-                                                       warm=warm, speed_hull=hull)
+                problem, seconds = self._problem_timed(spline, intervals, problem.extra_points,
+                                                       means, how, warm=warm, speed_hull=hull)
                 build_time += seconds
                 row_scale = None
                 results = [problem.solve(task, r.duration, r.free_points,
                                          start_index=r.start_index,
                                          multipliers=(_warm_duals(r, problem, solved_on)
-                                                      if warm else None), **how)
+                                                      if warm else None),
+                                         below_start=False, **how)
                            for *_, r in audited[:2]]
                 solved_on = problem
                 statuses.extend(r.status for r in results)
@@ -587,6 +592,20 @@ class Planner(OnProblem):
                 if row_scale is not None:
                     row_scale = _rows_carried(row_scale, old, problem)
             if tightening == "local":
+                if spline.kind not in SPLINE_KINDS:
+                    # a B-spline family also takes a grid point where each limit (but the
+                    # motor speed's, which the hull repairs) peaked over its bound: a current
+                    # that switches within a span keeps moving its peak between the rows the
+                    # tightening lowers (UR5 base+wrists, 17 spans: six repairs, 8.3 % ... 1.7
+                    # % over, no plan; with the peaks as grid points, four, 0.993 s)
+                    peaks = _peak_points(audit, problem, audited[0][3].duration)
+                    if peaks != problem.extra_points:
+                        old = problem
+                        problem, seconds = self._problem_timed(spline, intervals, peaks, means,
+                                                               how, warm=warm, speed_hull=hull)
+                        build_time += seconds
+                        if row_scale is not None:
+                            row_scale = carried_row_scale(problem, old, row_scale)
                 scale = self._local_scale(problem, audited[0][2], audited[0][3].duration,
                                           motors)
                 row_scale = scale if row_scale is None else row_scale * scale
@@ -608,7 +627,7 @@ class Planner(OnProblem):
                 problem.solve(task, r.duration, r.free_points, start_index=r.start_index,
                               backoff=backoff, row_scale=row_scale,
                               multipliers=_warm_duals(r, problem, solved_on) if warm else None,
-                              **how)
+                              below_start=False, **how)
                 for *_, r in audited[:2]
             ]
             solved_on = problem
@@ -731,6 +750,16 @@ def _points_near_violations(
     return tuple(sorted(extra))
 
 
+def _peak_points(audit: Audit, problem: SplineTranscription, duration: float
+                 ) -> tuple[float, ...]:
+    """The problem's extra grid points and the instant of every grid limit exceeded between
+    grid points but the motor speed's (the speed hull holds that one), in normalised time."""
+    extra = set(problem.extra_points)
+    extra.update(float(np.clip(c.time / duration, 0.0, 1.0)) for c in audit.violations
+                 if not c.over_the_move and c.constraint != MotorSpeed.name)
+    return tuple(sorted(extra))
+
+
 def _widened_hull(problem: SplineTranscription, kinematics: dict[str, np.ndarray],
                   duration: float, motors: MotorParameters, joints: set[int]) -> SpeedHull:
     """``problem``'s speed hull and, on a B-spline family with the motor-speed limit, every
@@ -774,7 +803,11 @@ def _warm_duals(result: RawResult, problem: SplineTranscription,
     if duals is None or problem is solved_on:
         return duals
     if problem.n_points != solved_on.n_points or problem.extra_points != solved_on.extra_points:
-        return None
+        if problem.spline is not solved_on.spline or problem.spline.kind in SPLINE_KINDS:
+            return None
+        # the same B-spline family with more grid points: the rows' multipliers carried to
+        # the new grid, the control points' bound multipliers kept
+        return duals[0], carried_multipliers(problem, solved_on, *duals)[1]
     return carried_multipliers(problem, solved_on, *duals)
 
 

@@ -10,6 +10,17 @@ on the other core (a test run, a second plan, a design study's other worker;
 :data:`DEFAULT_THREADS` thread before it builds its first solver; ``$EMTRAJ_BLAS_THREADS`` sets
 another count. The setting holds for the
 whole process (every CasADi solver in it shares that library); NumPy's own BLAS is not touched.
+
+The per-point derivatives (:mod:`emtraj.transcription.pointwise` and
+:mod:`~emtraj.transcription.structured`: one compiled function evaluated at every grid point)
+are another matter: the points are independent, IPOPT waits for them, and MUMPS does not run
+meanwhile, so :func:`point_map` spreads them over :func:`point_threads` threads (CasADi's
+``"thread"`` map: each thread a contiguous share of the points, joined before IPOPT goes on;
+the same arithmetic per point, so the same iterates as one thread). Panda, the Lagrangian
+Hessian of a 22-span C2 quintic B-spline NLP (154 grid points): 92 ms with one thread, 49 ms
+with two, on this project's 2-core machine (``benchmarks/benchmark_pointwise.py``). A design
+study's worker processes take one each (:mod:`emtraj.design.study`), as they fill the cores
+already.
 """
 
 from __future__ import annotations
@@ -31,6 +42,12 @@ DEFAULT_THREADS = 1
 
 #: The BLAS the CasADi wheel bundles for MUMPS.
 BUNDLED_BLAS = "libcasadi-tp-openblas.so.0"
+
+#: The environment variable that sets how many threads evaluate the per-point derivatives.
+POINT_THREADS_ENV = "EMTRAJ_POINT_THREADS"
+
+#: Without ``$EMTRAJ_POINT_THREADS``: one per usable core, at most this many (measured on 2).
+MAX_POINT_THREADS = 4
 
 _done = False
 
@@ -68,3 +85,34 @@ def blas_threads() -> int | None:
     if not library.is_file():
         return None
     return int(ctypes.CDLL(str(library)).openblas_get_num_threads())
+
+
+def point_threads() -> int:
+    """How many threads :func:`point_map` uses: ``$EMTRAJ_POINT_THREADS`` (a positive integer),
+    else one per core this process may run on, at most :data:`MAX_POINT_THREADS`.
+    """
+    text = os.environ.get(POINT_THREADS_ENV, "").strip()
+    if text:
+        try:
+            threads = int(text)
+            if threads >= 1:
+                return threads
+        except ValueError:
+            pass
+        _log.warning("%s=%r is not a positive integer: using one thread per core",
+                     POINT_THREADS_ENV, text)
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, MAX_POINT_THREADS))
+
+
+def point_map(function: ca.Function, points: int) -> ca.Function:
+    """``function`` mapped over ``points`` grid points (its inputs and outputs side by side),
+    evaluated by :func:`point_threads` threads (serially when that is 1).
+    """
+    threads = min(point_threads(), points)
+    if threads > 1:
+        return function.map(points, "thread", threads)
+    return function.map(points, "serial")

@@ -19,7 +19,9 @@ from emtraj.bspline import BSplineFamily
 from emtraj.constraints import DEFAULT_CONSTRAINTS
 from emtraj.ocp import Task
 from emtraj.ocp.options import derivative_mode
-from emtraj.threads import DEFAULT_THREADS, THREADS_ENV, blas_threads
+from emtraj.threads import (
+    DEFAULT_THREADS, MAX_POINT_THREADS, POINT_THREADS_ENV, THREADS_ENV, blas_threads, point_threads,
+)
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 UR5 = ROBOTS / "ur5"
@@ -209,6 +211,34 @@ def test_the_solvers_blas_runs_one_thread_by_default(transcription):
         pytest.skip("this CasADi build bundles no OpenBLAS")
     expected = int(os.environ.get(THREADS_ENV) or DEFAULT_THREADS)
     assert threads == expected
+
+
+@pytest.mark.parametrize("threads", ["1", "3"])
+def test_point_threads_give_the_serial_derivatives_to_the_bit(monkeypatch, threads):
+    # the per-point functions mapped over threads do each point's arithmetic as one thread
+    # does: the same Hessian and Jacobian bit for bit (so the same IPOPT iterates), both equal
+    # to CasADi's own
+    monkeypatch.setenv(POINT_THREADS_ENV, "1")
+    serial = pointwise_case("ur5", [0.0, 0.3, 0.5, 1.0], (0.41,))
+    monkeypatch.setenv(POINT_THREADS_ENV, threads)
+    assert point_threads() == int(threads)
+    mapped = pointwise_case("ur5", [0.0, 0.3, 0.5, 1.0], (0.41,))
+    x, p, lam_f, lam_g = random_point(serial, 3)
+    one, many = serial.pointwise_functions(), mapped.pointwise_functions()
+    for name, args in (("hess_lag", (x, p, lam_f, lam_g)), ("jac_g", (x, p))):
+        for a, b in zip(one[name].call(list(args)), many[name].call(list(args))):
+            assert np.array_equal(np.asarray(ca.DM(a)), np.asarray(ca.DM(b))), name
+    assert_equal_to_casadis(many, mapped, x, p, lam_f, lam_g)
+
+
+def test_point_threads_default_to_the_cores_and_read_the_environment(monkeypatch):
+    monkeypatch.delenv(POINT_THREADS_ENV, raising=False)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert point_threads() == max(1, min(cores or 1, MAX_POINT_THREADS))
+    monkeypatch.setenv(POINT_THREADS_ENV, "2")
+    assert point_threads() == 2
+    monkeypatch.setenv(POINT_THREADS_ENV, "none")  # not a count: a warning, the default
+    assert point_threads() == max(1, min(cores or 1, MAX_POINT_THREADS))
 
 
 def test_the_derivative_modes_and_their_rule():

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ..robot import Robot
+from ..threads import POINT_THREADS_ENV
 from .candidates import Candidate, chosen_joints
 from .errors import StudyError
 from .evaluate import WARM_STARTS, Evaluation, StudySpec, evaluate, motor_table_to_dict
@@ -194,13 +195,20 @@ class Study:
                 yield candidate, evaluate(self.spec, candidate)
             return
         context = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(count, len(todo)),
-                                    mp_context=context) as pool:
+        with cf.ProcessPoolExecutor(max_workers=min(count, len(todo)), mp_context=context,
+                                    initializer=_worker_setup) as pool:
             try:
                 yield from _stream(pool, self.spec, todo)
             except BaseException:
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
+
+
+def _worker_setup() -> None:
+    """A worker process's set-up: its per-point derivatives on one thread (the workers fill
+    the cores already; ``$EMTRAJ_POINT_THREADS`` set by the user stands).
+    """
+    os.environ.setdefault(POINT_THREADS_ENV, "1")
 
 
 def _stream(executor: Any, spec: StudySpec,

@@ -54,6 +54,29 @@ def carried_multipliers(
     return new_lam_x, new_lam_g
 
 
+def carried_row_scale(new: SplineTranscription, old: SplineTranscription,
+                      scale: np.ndarray) -> np.ndarray:
+    """``old``'s per-row tightening factors on ``new``: a grid row takes the factor of the old
+    row of its block nearest in normalised time, a block of the same size its rows' own, and
+    rows without a counterpart 1 (untightened).
+    """
+    out = np.ones(_rows(new))
+    theirs = _keyed(old.blocks)
+    for key, mine in _keyed(new.blocks).items():
+        other = theirs.get(key)
+        if other is None:
+            continue
+        values = np.asarray(scale[other.first:other.last], dtype=float)
+        size = mine.last - mine.first
+        if mine.kind == "grid" and size == new.n_points and values.size == old.n_points:
+            right = np.clip(np.searchsorted(old.tau, new.tau), 1, old.tau.size - 1)
+            nearer_left = new.tau - old.tau[right - 1] <= old.tau[right] - new.tau
+            out[mine.first:mine.last] = values[np.where(nearer_left, right - 1, right)]
+        elif size == values.size:
+            out[mine.first:mine.last] = values
+    return out
+
+
 def _redistributed(old_tau: np.ndarray, values: np.ndarray, new_tau: np.ndarray) -> np.ndarray:
     """Point masses ``values`` at ``old_tau`` spread over their cells and gathered into the
     cells of ``new_tau`` (the total is kept; a zero-width cell of a doubled point gets none).

@@ -40,6 +40,7 @@ import numpy as np
 from ..codegen import compiled
 from ..ocp import OptimalControlProblem
 from ..progress import report
+from ..threads import point_map
 
 #: ``one_point(duration, kinematics) -> (e, g)``: one grid point as a transcription states it,
 #: from T_f and the joint-major kinematics (n, 1) each: the electrical integrand of eq. (12)
@@ -121,8 +122,8 @@ def pointwise_derivatives(
     n_main = int(to_nlp.shape[0])
     jac_block = point_jac.sparsity_out(1)  # a row reads only what it depends on
     hess_block = ca.Sparsity.dense(nu, nu)
-    jac_map = point_jac.map(n_pts, "serial")
-    hess_map = point_hess.map(n_pts, "serial")
+    jac_map = point_map(point_jac, n_pts)
+    hess_map = point_map(point_hess, n_pts)
 
     xs, ps = ca.MX.sym("x", x.shape[0]), ca.MX.sym("p", p.shape[0])
     n_rows = n_main + (0 if extra is None else int(extra.shape[0]))

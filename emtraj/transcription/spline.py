@@ -487,6 +487,7 @@ class SplineTranscription(OnProblem):
         multipliers: tuple[np.ndarray, np.ndarray] | None = None,
         deadline: float | None = None,
         settle: float | None = None,
+        below_start: bool = True,
     ) -> RawResult:
         """Run the solver once from one starting guess.
 
@@ -498,7 +499,9 @@ class SplineTranscription(OnProblem):
         ``User_Requested_Stop``, :mod:`~emtraj.transcription.deadline`). With ``settle`` (a
         relative tolerance), the run also ends (status :data:`VALUE_SETTLED`) once T (μ = 1)
         or J has stayed within it over the last 10 iterations, at or below its value at the
-        start, at an iterate feasible to 1e-6 (:class:`~emtraj.transcription.deadline.Settled`).
+        start (anywhere with ``below_start=False``: a re-solve after a tightening, whose value
+        must rise), at an iterate feasible to 1e-6
+        (:class:`~emtraj.transcription.deadline.Settled`).
         """
         warm = multipliers is not None and method == "ipopt"
         solver = self.solver(method, derivatives=derivatives, options=solver_options, warm=warm)
@@ -512,7 +515,7 @@ class SplineTranscription(OnProblem):
         started = time.perf_counter()
         self._stop.arm(None if settle is None else "x0" if task.mu >= 1.0 else "f",
                        bounds["lbx"], bounds["ubx"], bounds["lbg"], bounds["ubg"],
-                       rtol=settle, below_start=True)
+                       rtol=settle, below_start=below_start)
         self._stop.at = math.inf if deadline is None else deadline
         try:
             out = solver(x0=x0, p=self.parameters(task, motors), **bounds, **duals)

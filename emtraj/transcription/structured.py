@@ -28,6 +28,7 @@ import casadi as ca
 from ..codegen import compiled
 from ..progress import report
 from ..robot import Robot
+from ..threads import point_map
 
 #: ``outer(signals) -> (cost, g)``: the NLP's cost and constraint rows from the signals Y on the
 #: grid (Γ_l, dΓ_l/dt of :attr:`~emtraj.Robot.link_torque_rate_function`, each
@@ -86,8 +87,8 @@ def structured_derivatives(
     nz = 4 * n
     em_jac, em_hess, jac_block, hess_block = per_point_functions(robot)
     ny = int(jac_block.shape[0])
-    jac_map = em_jac.map(n_pts, "serial")
-    hess_map = em_hess.map(n_pts, "serial")
+    jac_map = point_map(em_jac, n_pts)
+    hess_map = point_map(em_hess, n_pts)
 
     # The outer Lagrangian with the signals Y as free symbols.
     signals = [ca.MX.sym(s, n, n_pts) for s in ("tau", "tau_rate")]
