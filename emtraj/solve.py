@@ -592,12 +592,14 @@ class Planner(OnProblem):
                 if row_scale is not None:
                     row_scale = _rows_carried(row_scale, old, problem)
             if tightening == "local":
-                if spline.kind not in SPLINE_KINDS:
-                    # a B-spline family also takes a grid point where each limit (but the
-                    # motor speed's, which the hull repairs) peaked over its bound: a current
-                    # that switches within a span keeps moving its peak between the rows the
-                    # tightening lowers (UR5 base+wrists, 17 spans: six repairs, 8.3 % ... 1.7
-                    # % over, no plan; with the peaks as grid points, four, 0.993 s)
+                if spline.kind not in SPLINE_KINDS and task.mu == 1.0:
+                    # minimum time on a B-spline family also takes a grid point where each
+                    # limit (but the motor speed's, which the hull repairs) peaked over its
+                    # bound: a current that switches within a span keeps moving its peak
+                    # between the rows the tightening lowers (UR5 base+wrists, 17 spans: six
+                    # repairs, 8.3 % ... 1.7 % over, no plan; with the peaks as grid points,
+                    # four, 0.993 s). At μ < 1 the new NLPs cost more than they save (SCARA
+                    # task 1, μ = 0.6: the same repairs, 9.3 s against 5.5 s).
                     peaks = _peak_points(audit, problem, audited[0][3].duration)
                     if peaks != problem.extra_points:
                         old = problem
