@@ -38,8 +38,11 @@ differentiation (SCARA task 1, μ = 0.6, seven levels: builds 2.0 s of a 6.8 s p
 12.5 s of 21 s with CasADi's own derivatives).
 
 Audit failures within a level are repaired by row-local tightening (``tightening="local"``:
-only the grid rows next to where a limit was exceeded), each re-solve started from the last
-run's primal and dual point (``warm=True``), and the limits over the whole move (the RMS
+only the grid rows next to where a limit was exceeded; at μ = 1 each peak also becomes a grid
+point of the same family, :meth:`emtraj.solve.Planner.solve_family`), each re-solve started
+from the last run's primal and dual point (``warm=True``) and allowed to settle above its
+start (its value must rise); a refined level left without an audited plan is solved once more
+on :data:`DENSER_GRID` times its grid. The limits over the whole move (the RMS
 current) join the NLP only when the audit finds them near their bound (``lazy_means``; once
 in, they stay for the finer levels). A motor speed exceeded between grid points is repaired by
 bounding that joint's speed on the control points of p'(τ) over the spans that hold the excess

@@ -448,7 +448,9 @@ class Planner(OnProblem):
                 the whole move, one factor per constraint and joint, and every
                 :data:`REFINE_AFTER` rounds grid points are added where it was exceeded;
                 ``"local"``: each grid row is tightened by the ratio found next to it
-                (:func:`emtraj.ocp.local_tightening`), on the same grid.
+                (:func:`emtraj.ocp.local_tightening`), on the same grid but, at μ = 1 on a
+                B-spline family, for a grid point added where each limit but the motor
+                speed peaked (:func:`_peak_points`).
             lazy_means: Leave the limits over the whole move (the RMS current, eq. 14f) out of
                 the NLP until the audit finds one above :data:`MEANS_ACTIVE_RATIO` of its
                 bound (they are always audited): each couples every control point, which makes
@@ -592,11 +594,15 @@ class Planner(OnProblem):
                 if row_scale is not None:
                     row_scale = _rows_carried(row_scale, old, problem)
             if tightening == "local":
+                scale = self._local_scale(problem, audited[0][2], audited[0][3].duration,
+                                          motors)
+                row_scale = scale if row_scale is None else row_scale * scale
                 if spline.kind not in SPLINE_KINDS and task.mu == 1.0:
                     # minimum time on a B-spline family also takes a grid point where each
                     # limit (but the motor speed's, which the hull repairs) peaked over its
-                    # bound: a current that switches within a span keeps moving its peak
-                    # between the rows the tightening lowers (UR5 base+wrists, 17 spans: six
+                    # bound, its rows bounded by the margin alone (the tightening is for the
+                    # rows beside a peak): a current that switches within a span keeps moving
+                    # its peak between the lowered rows (UR5 base+wrists, 17 spans: six
                     # repairs, 8.3 % ... 1.7 % over, no plan; with the peaks as grid points,
                     # four, 0.993 s). At μ < 1 the new NLPs cost more than they save (SCARA
                     # task 1, μ = 0.6: the same repairs, 9.3 s against 5.5 s).
@@ -606,11 +612,8 @@ class Planner(OnProblem):
                         problem, seconds = self._problem_timed(spline, intervals, peaks, means,
                                                                how, warm=warm, speed_hull=hull)
                         build_time += seconds
-                        if row_scale is not None:
-                            row_scale = carried_row_scale(problem, old, row_scale)
-                scale = self._local_scale(problem, audited[0][2], audited[0][3].duration,
-                                          motors)
-                row_scale = scale if row_scale is None else row_scale * scale
+                        row_scale = carried_row_scale(problem, old, row_scale,
+                                                      added=1.0 - BACKOFF_MARGIN)
             else:
                 # The limits were exceeded between grid points: tighten those limits on the
                 # grid by what the audit found (cheap: the NLP is kept), and after REFINE_AFTER

@@ -22,10 +22,10 @@ from emtraj.bspline import BSplineFamily
 from emtraj.cli import main
 from emtraj.export import load_solution, write_json
 from emtraj.robot import load_robot
-from emtraj.solve import DEFAULT_STARTS, Planner, default_spline, planner_for
+from emtraj.solve import DEFAULT_STARTS, Planner, _peak_points, _warm_duals, default_spline, planner_for
 from emtraj.splines import make_spline
-from emtraj.transcription.carry import carried_multipliers
-from emtraj.transcription.deadline import VALUE_SETTLED
+from emtraj.transcription.carry import carried_multipliers, carried_row_scale
+from emtraj.transcription.deadline import VALUE_SETTLED, Settled
 
 ROBOTS = pathlib.Path(__file__).resolve().parent.parent / "robots"
 SCARA = str(ROBOTS / "scara_irccyn")
@@ -309,6 +309,115 @@ def test_a_refined_run_settles_where_ipopt_would_end(level_pair):
     # the next run of the same NLP is not watched unless it asks
     again = fine.solve(task, run.duration, projected, multipliers=duals)
     assert again.status == "Solve_Succeeded" and again.iterations == full.iterations
+
+
+def test_grid_points_added_within_a_family_carry_its_tightening_and_multipliers(level_pair):
+    """The same family on a grid with two more points: each old row's tightening goes to the
+    new rows nearest it in time (so the old rows keep theirs exactly, the new points take a
+    neighbour's), and the multipliers are carried block by block (each limit's total kept) with
+    the control points' bound multipliers as they were (the same variables)."""
+    planner, task, coarse, run, _ = level_pair
+    pinned = planner.family_problem(coarse.spline, 4, (0.3017, 0.7481), means=False)
+    assert pinned.n_points == coarse.n_points + 2
+    rng = np.random.default_rng(5)
+    scale = rng.uniform(0.9, 1.0, coarse.blocks[-1].last)
+    carried = carried_row_scale(pinned, coarse, scale)
+    for block, other in zip(pinned.blocks, coarse.blocks, strict=True):
+        new, old = carried[block.first:block.last], scale[other.first:other.last]
+        if block.kind == "grid" and block.last - block.first == pinned.n_points:
+            nearest = np.abs(pinned.tau[:, None] - coarse.tau[None, :]).argmin(axis=1)
+            assert np.array_equal(new, old[nearest])
+            kept = np.isin(pinned.tau, coarse.tau)
+            assert np.array_equal(new[kept], old)
+        else:
+            assert np.array_equal(new, old)
+    lam_x, lam_g = _warm_duals(run, pinned, coarse)
+    assert np.array_equal(lam_x, run.lam_x)
+    for block, other in zip(pinned.blocks, coarse.blocks, strict=True):
+        assert math.isclose(lam_g[block.first:block.last].sum(),
+                            run.lam_g[other.first:other.last].sum(), rel_tol=1e-9,
+                            abs_tol=1e-12)
+
+
+class _Check:
+    def __init__(self, constraint, t, over_the_move=False):
+        self.constraint, self.time, self.over_the_move = constraint, t, over_the_move
+
+
+class _Audit:
+    def __init__(self, *violations):
+        self.violations = violations
+
+
+def test_the_peak_points_are_where_a_grid_limit_but_the_speed_was_exceeded(level_pair):
+    _, _, coarse, _, _ = level_pair
+    audit = _Audit(_Check("current", 0.25), _Check("voltage", 0.5), _Check("motor_speed", 0.75),
+                   _Check("rms_current", 0.0, over_the_move=True), _Check("current", 2.5))
+    assert _peak_points(audit, coarse, 2.0) == (0.125, 0.25, 1.0)
+    assert _peak_points(_Audit(), coarse, 2.0) == coarse.extra_points
+
+
+def test_a_minimum_time_repair_pins_the_peaks_as_grid_points(scara, monkeypatch):
+    """Minimum time on 6 B-spline spans of 4 grid intervals each: the current peaks between the
+    grid points; the local repair puts each peak's instant into the grid (a new NLP of the
+    same family), and the plan passes the dense audit on that grid. The first run may settle
+    only below its start, the repairs' re-solves anywhere (their T_f must rise)."""
+    planner = planner_for(scara)
+    motors = planner.ocp.motors(None)
+    task = planner.check_task(*SCARA_TASK3, 1.0, motors)
+    family = BSplineFamily.uniform(6)
+    guess = planner.starting_guess(family, task, motors, DEFAULT_STARTS[0], 0)
+    armed: list[bool] = []
+    original = Settled.arm
+
+    def spy(self, *args, below_start=False, **kwargs):
+        armed.append(below_start)
+        return original(self, *args, below_start=below_start, **kwargs)
+
+    monkeypatch.setattr(Settled, "arm", spy)
+    run = planner.solve_family(task, family, 4, [guess], tightening="local", lazy_means=True,
+                               warm=True, settle=3e-4)
+    assert run.solution.stats.refinements >= 1
+    assert armed == [True] + [False] * (len(armed) - 1) and len(armed) >= 2
+    assert run.problem.extra_points and run.problem.spline is family
+    plain = planner.family_problem(family, 4)
+    assert run.problem.n_points == plain.n_points + len(run.problem.extra_points)
+    assert set(run.problem.extra_points) <= set(run.problem.tau)
+    assert run.solution.feasible
+    # at μ < 1 the repairs tighten the rows only
+    energy = planner.check_task(*SCARA_TASK3, 0.6, motors)
+    guess = planner.starting_guess(family, energy, motors, DEFAULT_STARTS[0], 0)
+    slow = planner.solve_family(energy, family, 4, [guess], tightening="local",
+                                lazy_means=True, warm=True)
+    assert slow.solution.stats.refinements >= 1 and not slow.problem.extra_points
+
+
+def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara, monkeypatch):
+    """A refined level whose repairs give no audited plan is solved once more with
+    DENSER_GRID times its grid intervals per span (the levels after it too); a second such
+    level ends the refinement with the best plan so far."""
+    calls: list[tuple[int, int]] = []
+    original = adaptive._solve_level
+
+    def failing(planner, task, family, intervals, guesses, *, first, **options):
+        calls.append((family.segments, intervals))
+        if len(calls) in (2, 4):  # the first refined level, and the next level after the retry
+            raise emtraj.InfeasibleTrajectoryError("no audited plan (test)")
+        return original(planner, task, family, intervals, guesses, first=first, **options)
+
+    monkeypatch.setattr(adaptive, "_solve_level", failing)
+    plan = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=48)
+    (s0, i0), (s1, i1), (s2, i2), (s3, i3) = calls
+    def denser(spans):
+        return adaptive._intervals(BSplineFamily.uniform(spans), AdaptiveOptions(), 0.6,
+                                   adaptive.DENSER_GRID)
+
+    assert s1 == s2 and s3 > s2 and i2 == denser(s2) >= 1.8 * i1 and i3 == denser(s3)
+    levels = plan.metadata["levels"]
+    assert [lv["feasible"] for lv in levels] == [True, False, True, False]
+    assert [lv["intervals"] for lv in levels] == [i0, i1, i2, i3]
+    assert plan.metadata["stopped_by"] == "infeasible_level"
+    assert plan.feasible and plan.cost == levels[2]["cost"]
 
 
 def test_the_first_level_is_solved_from_one_guess_unless_it_fails(monkeypatch):

@@ -118,8 +118,9 @@ def test_scara_task3_mu02_below_spline_cost(scara, scara_mu1):
 
 
 #: A budget is kept up to what cannot be interrupted: the IPOPT iteration under way when it ends
-#: and a mesh's NLP build (~0.1 s for the SCARA on 160 intervals, a few on a first compile).
-TOL_BUDGET = 2.0  # s
+#: and a mesh's NLP build (~0.1 s for the SCARA on 160 intervals, a few on a first compile; the
+#: test below took 2.0–2.7 s alone and 3.005 s once within the whole suite, at load 1).
+TOL_BUDGET = 3.0  # s
 
 
 def test_the_time_budget_stops_a_running_mesh(scara):

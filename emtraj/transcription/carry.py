@@ -55,10 +55,11 @@ def carried_multipliers(
 
 
 def carried_row_scale(new: SplineTranscription, old: SplineTranscription,
-                      scale: np.ndarray) -> np.ndarray:
+                      scale: np.ndarray, added: float | None = None) -> np.ndarray:
     """``old``'s per-row tightening factors on ``new``: a grid row takes the factor of the old
-    row of its block nearest in normalised time, a block of the same size its rows' own, and
-    rows without a counterpart 1 (untightened).
+    row of its block nearest in normalised time (``added``, if given, where ``new`` has a grid
+    point that ``old`` has not), a block of the same size its rows' own, and rows without a
+    counterpart 1 (untightened).
     """
     out = np.ones(_rows(new))
     theirs = _keyed(old.blocks)
@@ -72,6 +73,8 @@ def carried_row_scale(new: SplineTranscription, old: SplineTranscription,
             right = np.clip(np.searchsorted(old.tau, new.tau), 1, old.tau.size - 1)
             nearer_left = new.tau - old.tau[right - 1] <= old.tau[right] - new.tau
             out[mine.first:mine.last] = values[np.where(nearer_left, right - 1, right)]
+            if added is not None:
+                out[mine.first:mine.last][~np.isin(new.tau, old.tau)] = added
         elif size == values.size:
             out[mine.first:mine.last] = values
     return out
