@@ -14,7 +14,8 @@ whole process (every CasADi solver in it shares that library); NumPy's own BLAS 
 The per-point derivatives (:mod:`emtraj.transcription.pointwise` and
 :mod:`~emtraj.transcription.structured`: one compiled function evaluated at every grid point)
 are another matter: the points are independent, IPOPT waits for them, and MUMPS does not run
-meanwhile, so :func:`point_map` spreads them over :func:`point_threads` threads (CasADi's
+meanwhile, so :func:`point_map` spreads them over :func:`point_threads` threads (unless
+they are too little work, :data:`MIN_THREADED_NONZEROS`; CasADi's
 ``"thread"`` map: each thread a contiguous share of the points, joined before IPOPT goes on;
 the same arithmetic per point, so the same iterates as one thread). Panda, the Lagrangian
 Hessian of a 22-span C2 quintic B-spline NLP (154 grid points): 92 ms with one thread, 49 ms
@@ -48,6 +49,11 @@ POINT_THREADS_ENV = "EMTRAJ_POINT_THREADS"
 
 #: Without ``$EMTRAJ_POINT_THREADS``: one per usable core, at most this many (measured on 2).
 MAX_POINT_THREADS = 4
+
+#: A map whose outputs hold fewer non-zeros than this over all its points runs serially: the
+#: threads' start-up outweighs the work (SCARA, 48 spans, 193 points of 81 Hessian entries: the
+#: pointwise Hessian took 1.27 ms a call on two threads against 0.81 ms on one).
+MIN_THREADED_NONZEROS = 50_000
 
 _done = False
 
@@ -110,9 +116,11 @@ def point_threads() -> int:
 
 def point_map(function: ca.Function, points: int) -> ca.Function:
     """``function`` mapped over ``points`` grid points (its inputs and outputs side by side),
-    evaluated by :func:`point_threads` threads (serially when that is 1).
+    evaluated by :func:`point_threads` threads (serially when that is 1, or when the map
+    writes fewer than :data:`MIN_THREADED_NONZEROS` non-zeros).
     """
     threads = min(point_threads(), points)
-    if threads > 1:
+    work = points * sum(function.nnz_out(i) for i in range(function.n_out()))
+    if threads > 1 and work >= MIN_THREADED_NONZEROS:
         return function.map(points, "thread", threads)
     return function.map(points, "serial")

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import emtraj
+import emtraj.threads
 from emtraj.bspline import BSplineFamily
 from emtraj.constraints import DEFAULT_CONSTRAINTS
 from emtraj.ocp import Task
@@ -218,6 +219,7 @@ def test_point_threads_give_the_serial_derivatives_to_the_bit(monkeypatch, threa
     # the per-point functions mapped over threads do each point's arithmetic as one thread
     # does: the same Hessian and Jacobian bit for bit (so the same IPOPT iterates), both equal
     # to CasADi's own
+    monkeypatch.setattr(emtraj.threads, "MIN_THREADED_NONZEROS", 0)  # this small NLP too
     monkeypatch.setenv(POINT_THREADS_ENV, "1")
     serial = pointwise_case("ur5", [0.0, 0.3, 0.5, 1.0], (0.41,))
     monkeypatch.setenv(POINT_THREADS_ENV, threads)
@@ -231,6 +233,20 @@ def test_point_threads_give_the_serial_derivatives_to_the_bit(monkeypatch, threa
     assert_equal_to_casadis(many, mapped, x, p, lam_f, lam_g)
 
 
+def test_point_maps_take_threads_only_for_enough_work(monkeypatch):
+    x = ca.SX.sym("x", 3)
+    point = ca.Function("point", [x], [ca.densify(ca.hessian(ca.sumsqr(ca.sin(x)), x)[0])])
+    monkeypatch.setenv(POINT_THREADS_ENV, "2")
+    small = emtraj.threads.point_map(point, 10)  # 90 non-zeros
+    large = emtraj.threads.point_map(point, -(-emtraj.threads.MIN_THREADED_NONZEROS // 9))
+    assert small.class_name() != "ThreadMap" and large.class_name() == "ThreadMap"
+    monkeypatch.setenv(POINT_THREADS_ENV, "1")
+    assert emtraj.threads.point_map(point, 10**5).class_name() != "ThreadMap"
+    values = np.random.default_rng(0).normal(size=(3, 10))
+    assert np.array_equal(np.asarray(small(values)), np.asarray(
+        ca.Function.map(point, 10, "thread", 2)(values)))
+
+
 def test_point_threads_default_to_the_cores_and_read_the_environment(monkeypatch):
     monkeypatch.delenv(POINT_THREADS_ENV, raising=False)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
@@ -239,6 +255,18 @@ def test_point_threads_default_to_the_cores_and_read_the_environment(monkeypatch
     assert point_threads() == 2
     monkeypatch.setenv(POINT_THREADS_ENV, "none")  # not a count: a warning, the default
     assert point_threads() == max(1, min(cores or 1, MAX_POINT_THREADS))
+
+
+def test_a_design_studys_workers_take_one_point_thread_each(monkeypatch):
+    # the workers fill the cores; a count the user set stands
+    from emtraj.design.study import _worker_setup
+
+    monkeypatch.delenv(POINT_THREADS_ENV, raising=False)
+    _worker_setup()
+    assert os.environ[POINT_THREADS_ENV] == "1" and point_threads() == 1
+    monkeypatch.setenv(POINT_THREADS_ENV, "3")
+    _worker_setup()
+    assert point_threads() == 3
 
 
 def test_the_derivative_modes_and_their_rule():
