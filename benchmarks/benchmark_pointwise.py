@@ -28,6 +28,7 @@ pointwise build includes compiling)::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import multiprocessing
@@ -37,6 +38,7 @@ import subprocess
 import sys
 import time
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import casadi as ca
@@ -172,11 +174,7 @@ def part_point_threads(busy: bool, calls: int) -> None:
           f"{'jac [ms]':>9} {'same Hessian':>12}")
     loads = [("idle", False)] + ([("a busy process beside", True)] if busy else [])
     for label, with_busy in loads:
-        stop = multiprocessing.Event()
-        spinner = multiprocessing.Process(target=spin, args=(stop,)) if with_busy else None
-        if spinner is not None:
-            spinner.start()
-        try:
+        with beside(with_busy):
             first = None
             for threads in ("1", "2"):
                 env = dict(os.environ, EMTRAJ_POINT_THREADS=threads)
@@ -188,10 +186,6 @@ def part_point_threads(busy: bool, calls: int) -> None:
                 same = "yes" if row["hess"] == first else "NO"
                 print(f"{label:<22} {row['threads']:>13} {row['points']:>6} "
                       f"{row['hess_ms']:>10.2f} {row['jac_ms']:>9.2f} {same:>12}")
-        finally:
-            if spinner is not None:
-                stop.set()
-                spinner.join()
 
 
 def spin(stop) -> None:
@@ -199,16 +193,28 @@ def spin(stop) -> None:
         sum(range(10_000))
 
 
+@contextlib.contextmanager
+def beside(busy: bool) -> Iterator[None]:
+    """Within the block, a process spinning on another core (when ``busy``)."""
+    if not busy:
+        yield
+        return
+    stop = multiprocessing.Event()
+    spinner = multiprocessing.Process(target=spin, args=(stop,))
+    spinner.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        spinner.join()
+
+
 def part_threads(busy: bool) -> None:
     print(f"\n{'load':<22} {'BLAS threads':>12} {'wall [s]':>9} {'cpu [s]':>8} {'iterations':>10} "
           f"{'T_f [s]':>8}")
     loads = [("idle", False)] + ([("a busy process beside", True)] if busy else [])
     for label, with_busy in loads:
-        stop = multiprocessing.Event()
-        spinner = multiprocessing.Process(target=spin, args=(stop,)) if with_busy else None
-        if spinner is not None:
-            spinner.start()
-        try:
+        with beside(with_busy):
             for threads in ("1", "2"):
                 env = dict(os.environ, EMTRAJ_BLAS_THREADS=threads)
                 out = subprocess.run([sys.executable, __file__, "--one-run"], env=env,
@@ -216,10 +222,6 @@ def part_threads(busy: bool) -> None:
                 row = json.loads(out.stdout.strip().splitlines()[-1])
                 print(f"{label:<22} {threads:>12} {row['wall']:>9.2f} {row['cpu']:>8.2f} "
                       f"{row['iterations']:>10} {row['T']:>8.4f}")
-        finally:
-            if spinner is not None:
-                stop.set()
-                spinner.join()
 
 
 def main() -> None:

@@ -369,6 +369,7 @@ def plan_adaptive(
                 denser = _intervals(family, options, task.mu, density)
                 report("level", f"{family.segments} segments: no audited plan on {intervals} "
                        f"grid intervals per span; again on {denser}")
+                assert isinstance(family, BSplineFamily)  # level 0 failing raised above
                 carried = _carried(planner, best, family, denser)
                 continue
             # a second refined level that passes no audit ends the refinement: the best stands

@@ -758,7 +758,8 @@ def _points_near_violations(
 def _peak_points(audit: Audit, problem: SplineTranscription, duration: float
                  ) -> tuple[float, ...]:
     """The problem's extra grid points and the instant of every grid limit exceeded between
-    grid points but the motor speed's (the speed hull holds that one), in normalised time."""
+    grid points but the motor speed's (the speed hull holds that one), in normalised time.
+    """
     extra = set(problem.extra_points)
     extra.update(float(np.clip(c.time / duration, 0.0, 1.0)) for c in audit.violations
                  if not c.over_the_move and c.constraint != MotorSpeed.name)

@@ -18,8 +18,9 @@ meanwhile, so :func:`point_map` spreads them over :func:`point_threads` threads 
 they are too little work, :data:`MIN_THREADED_NONZEROS`; CasADi's
 ``"thread"`` map: each thread a contiguous share of the points, joined before IPOPT goes on;
 the same arithmetic per point, so the same iterates as one thread). Panda, the Lagrangian
-Hessian of a 22-span C2 quintic B-spline NLP (154 grid points): 92 ms with one thread, 49 ms
-with two, on this project's 2-core machine (``benchmarks/benchmark_pointwise.py``). A design
+Hessian of a 22-span C2 quintic B-spline NLP (154 grid points): 92 ms with one thread, 51 ms
+with two, on this project's 2-core machine, and 95 against 98 ms beside a busy process
+(``benchmarks/benchmark_pointwise.py``). A design
 study's worker processes take one each (:mod:`emtraj.design.study`), as they fill the cores
 already.
 """

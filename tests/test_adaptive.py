@@ -22,7 +22,14 @@ from emtraj.bspline import BSplineFamily
 from emtraj.cli import main
 from emtraj.export import load_solution, write_json
 from emtraj.robot import load_robot
-from emtraj.solve import DEFAULT_STARTS, Planner, _peak_points, _warm_duals, default_spline, planner_for
+from emtraj.solve import (
+    DEFAULT_STARTS,
+    Planner,
+    _peak_points,
+    _warm_duals,
+    default_spline,
+    planner_for,
+)
 from emtraj.splines import make_spline
 from emtraj.transcription.carry import carried_multipliers, carried_row_scale
 from emtraj.transcription.deadline import VALUE_SETTLED, Settled

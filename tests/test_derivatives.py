@@ -21,7 +21,12 @@ from emtraj.constraints import DEFAULT_CONSTRAINTS
 from emtraj.ocp import Task
 from emtraj.ocp.options import derivative_mode
 from emtraj.threads import (
-    DEFAULT_THREADS, MAX_POINT_THREADS, POINT_THREADS_ENV, THREADS_ENV, blas_threads, point_threads,
+    DEFAULT_THREADS,
+    MAX_POINT_THREADS,
+    POINT_THREADS_ENV,
+    THREADS_ENV,
+    blas_threads,
+    point_threads,
 )
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
@@ -228,7 +233,7 @@ def test_point_threads_give_the_serial_derivatives_to_the_bit(monkeypatch, threa
     x, p, lam_f, lam_g = random_point(serial, 3)
     one, many = serial.pointwise_functions(), mapped.pointwise_functions()
     for name, args in (("hess_lag", (x, p, lam_f, lam_g)), ("jac_g", (x, p))):
-        for a, b in zip(one[name].call(list(args)), many[name].call(list(args))):
+        for a, b in zip(one[name].call(list(args)), many[name].call(list(args)), strict=True):
             assert np.array_equal(np.asarray(ca.DM(a)), np.asarray(ca.DM(b))), name
     assert_equal_to_casadis(many, mapped, x, p, lam_f, lam_g)
 

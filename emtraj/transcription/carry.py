@@ -15,6 +15,8 @@ of T_f is kept, those of the control points (which the knot insertion mixes) sta
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from ..ocp import RowBlock
@@ -28,11 +30,7 @@ def carried_multipliers(
     docstring); rows of ``new`` without a counterpart in ``old`` start at 0.
     """
     new_lam_g = np.zeros(_rows(new))
-    theirs = _keyed(old.blocks)
-    for key, mine in _keyed(new.blocks).items():
-        other = theirs.get(key)
-        if other is None:
-            continue
+    for mine, other in _matched(new, old):
         old_values = np.asarray(lam_g[other.first:other.last], dtype=float)
         size = mine.last - mine.first
         if mine.kind == "grid" and size == new.n_points and other.last - other.first == (
@@ -62,11 +60,7 @@ def carried_row_scale(new: SplineTranscription, old: SplineTranscription,
     counterpart 1 (untightened).
     """
     out = np.ones(_rows(new))
-    theirs = _keyed(old.blocks)
-    for key, mine in _keyed(new.blocks).items():
-        other = theirs.get(key)
-        if other is None:
-            continue
+    for mine, other in _matched(new, old):
         values = np.asarray(scale[other.first:other.last], dtype=float)
         size = mine.last - mine.first
         if mine.kind == "grid" and size == new.n_points and values.size == old.n_points:
@@ -99,6 +93,16 @@ def _cell_edges(tau: np.ndarray) -> np.ndarray:
 
 def _rows(problem: SplineTranscription) -> int:
     return max((b.last for b in problem.blocks), default=0)
+
+
+def _matched(new: SplineTranscription, old: SplineTranscription
+             ) -> Iterator[tuple[RowBlock, RowBlock]]:
+    """Each block of ``new`` with its counterpart in ``old`` (those without one are left out)."""
+    theirs = _keyed(old.blocks)
+    for key, mine in _keyed(new.blocks).items():
+        other = theirs.get(key)
+        if other is not None:
+            yield mine, other
 
 
 def _keyed(blocks: tuple[RowBlock, ...]) -> dict[tuple[str, str, int, int], RowBlock]:
