@@ -583,38 +583,43 @@ class Planner(OnProblem):
             changed = {j for j, _, _ in set(wider.intervals) ^ set(hull.intervals)}
             for j in speed - changed:
                 speed_tightened[j] = speed_tightened.get(j, 0) + 1
-            if wider != hull:
-                # the motor speed exceeded between grid points on a B-spline: bound it on the
-                # control points of p'(τ) instead; the re-solves start from the last runs' primal
-                # (and dual, carried to the new rows) points
-                old, hull = problem, wider
-                problem, seconds = self._problem_timed(spline, intervals, problem.extra_points,
-                                                       means, how, warm=warm, speed_hull=hull)
-                build_time += seconds
-                if row_scale is not None:
-                    row_scale = _rows_carried(row_scale, old, problem)
             if tightening == "local":
+                # the rows beside each excess tightened on this NLP, then the next NLP built
+                # once, if it changes: (1) the motor speed exceeded between grid points on a
+                # B-spline is bounded on the control points of p'(τ) instead (a wider hull);
+                # (2) minimum time on a B-spline family also takes a grid point where each
+                # limit but the motor speed peaked over its bound, its rows bounded by the
+                # margin alone (the tightening is for the rows beside a peak): a current that
+                # switches within a span keeps moving its peak between the lowered rows (UR5
+                # base+wrists, 17 spans: six repairs, 8.3 % ... 1.7 % over, no plan; with the
+                # peaks as grid points, four, 0.993 s). At μ < 1 the new NLPs cost more than
+                # they save (SCARA task 1, μ = 0.6: the same repairs, 9.3 s against 5.5 s).
+                # The re-solves start from the last runs' primal and dual points, carried.
                 scale = self._local_scale(problem, audited[0][2], audited[0][3].duration,
                                           motors)
                 row_scale = scale if row_scale is None else row_scale * scale
+                extra = problem.extra_points
                 if spline.kind not in SPLINE_KINDS and task.mu == 1.0:
-                    # minimum time on a B-spline family also takes a grid point where each
-                    # limit (but the motor speed's, which the hull repairs) peaked over its
-                    # bound, its rows bounded by the margin alone (the tightening is for the
-                    # rows beside a peak): a current that switches within a span keeps moving
-                    # its peak between the lowered rows (UR5 base+wrists, 17 spans: six
-                    # repairs, 8.3 % ... 1.7 % over, no plan; with the peaks as grid points,
-                    # four, 0.993 s). At μ < 1 the new NLPs cost more than they save (SCARA
-                    # task 1, μ = 0.6: the same repairs, 9.3 s against 5.5 s).
-                    peaks = _peak_points(audit, problem, audited[0][3].duration)
-                    if peaks != problem.extra_points:
-                        old = problem
-                        problem, seconds = self._problem_timed(spline, intervals, peaks, means,
-                                                               how, warm=warm, speed_hull=hull)
-                        build_time += seconds
-                        row_scale = carried_row_scale(problem, old, row_scale,
-                                                      added=1.0 - BACKOFF_MARGIN)
+                    extra = _peak_points(audit, problem, audited[0][3].duration)
+                if wider != hull or extra != problem.extra_points:
+                    old, hull = problem, wider
+                    problem, seconds = self._problem_timed(spline, intervals, extra, means,
+                                                           how, warm=warm, speed_hull=hull)
+                    build_time += seconds
+                    row_scale = carried_row_scale(problem, old, row_scale,
+                                                  added=1.0 - BACKOFF_MARGIN)
             else:
+                if wider != hull:
+                    # the motor speed exceeded between grid points on a B-spline: bound it on
+                    # the control points of p'(τ) instead (the re-solves start from the last
+                    # runs' primal and dual points, carried to the new rows)
+                    old, hull = problem, wider
+                    problem, seconds = self._problem_timed(
+                        spline, intervals, problem.extra_points, means, how, warm=warm,
+                        speed_hull=hull)
+                    build_time += seconds
+                    if row_scale is not None:
+                        row_scale = carried_row_scale(problem, old, row_scale)
                 # The limits were exceeded between grid points: tighten those limits on the
                 # grid by what the audit found (cheap: the NLP is kept), and after REFINE_AFTER
                 # such rounds also add grid points where they were exceeded (a new NLP).
@@ -785,18 +790,6 @@ def _widened_hull(problem: SplineTranscription, kinematics: dict[str, np.ndarray
         if np.any(over):
             hull = hull.widened(problem.spline.knot_fractions, joint, tau[over])
     return hull
-
-
-def _rows_carried(row_scale: np.ndarray, old: SplineTranscription,
-                  new: SplineTranscription) -> np.ndarray:
-    """An old NLP's row tightening on a new NLP of the same grid whose hull rows differ (the
-    grid rows come first in both; hull rows start untightened).
-    """
-    scale = np.ones(new.blocks[-1].last)
-    first = [b.first for b in old.blocks if b.kind == "hull"]
-    grid_rows = first[0] if first else old.blocks[-1].last
-    scale[:grid_rows] = row_scale[:grid_rows]
-    return scale
 
 
 def _warm_duals(result: RawResult, problem: SplineTranscription,
