@@ -749,14 +749,17 @@ REFINEMENT_OFFSETS = (-0.01, -0.004, -0.0015, 0.0, 0.0015, 0.004, 0.01)
 
 
 def _points_near_violations(
-    audit: Audit, problem: SplineTranscription, duration: float
+    audit: Audit, problem: SplineTranscription, duration: float,
+    offsets: Sequence[float] = REFINEMENT_OFFSETS, skip: tuple[str, ...] = (),
 ) -> tuple[float, ...]:
-    """The problem's extra grid points, and a cluster around every instant a limit was exceeded."""
+    """The problem's extra grid points, and around every instant a grid limit (but those named
+    in ``skip``) was exceeded, points at ``offsets`` from it (normalised time).
+    """
     extra = set(problem.extra_points)
     for check in audit.violations:
-        if not check.over_the_move:
+        if not check.over_the_move and check.constraint not in skip:
             tau = check.time / duration
-            extra.update(float(np.clip(tau + d, 0.0, 1.0)) for d in REFINEMENT_OFFSETS)
+            extra.update(float(np.clip(tau + d, 0.0, 1.0)) for d in offsets)
     return tuple(sorted(extra))
 
 
@@ -765,10 +768,7 @@ def _peak_points(audit: Audit, problem: SplineTranscription, duration: float
     """The problem's extra grid points and the instant of every grid limit exceeded between
     grid points but the motor speed's (the speed hull holds that one), in normalised time.
     """
-    extra = set(problem.extra_points)
-    extra.update(float(np.clip(c.time / duration, 0.0, 1.0)) for c in audit.violations
-                 if not c.over_the_move and c.constraint != MotorSpeed.name)
-    return tuple(sorted(extra))
+    return _points_near_violations(audit, problem, duration, (0.0,), (MotorSpeed.name,))
 
 
 def _widened_hull(problem: SplineTranscription, kinematics: dict[str, np.ndarray],

@@ -18,6 +18,7 @@ import emtraj
 import emtraj.threads
 from emtraj.bspline import BSplineFamily
 from emtraj.constraints import DEFAULT_CONSTRAINTS
+from emtraj.design.study import _worker_setup
 from emtraj.ocp import Task
 from emtraj.ocp.options import derivative_mode
 from emtraj.threads import (
@@ -264,8 +265,6 @@ def test_point_threads_default_to_the_cores_and_read_the_environment(monkeypatch
 
 def test_a_design_studys_workers_take_one_point_thread_each(monkeypatch):
     # the workers fill the cores; a count the user set stands
-    from emtraj.design.study import _worker_setup
-
     monkeypatch.delenv(POINT_THREADS_ENV, raising=False)
     _worker_setup()
     assert os.environ[POINT_THREADS_ENV] == "1" and point_threads() == 1
