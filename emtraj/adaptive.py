@@ -11,7 +11,7 @@ family:
 1. level 0: the paper's quintic on :attr:`AdaptiveOptions.initial_segments` uniform segments
    (or uniform B-spline spans, :attr:`AdaptiveOptions.initial_family`), solved from the first
    of the planner's starting guesses (from the others when it gives no plan that passes the
-   dense audit); a C4 quintic
+   dense audit; at μ = 1 it ends once T has settled, :data:`INITIAL_SETTLE_RTOL`); a C4 quintic
    *is* a C2 quintic B-spline on the same breakpoints, so the next level starts from it
    exactly;
 2. each next level splits, at its middle, every span in which a limit of eq. (14) changes
@@ -40,8 +40,9 @@ differentiation (SCARA task 1, μ = 0.6, seven levels: builds 2.0 s of a 6.8 s p
 Audit failures within a level are repaired by row-local tightening (``tightening="local"``:
 only the grid rows next to where a limit was exceeded; at μ = 1 each peak also becomes a grid
 point of the same family, :meth:`emtraj.solve.Planner.solve_family`), each re-solve started
-from the last run's primal and dual point (``warm=True``) and allowed to settle above its
-start (its value must rise); a refined level left without an audited plan is solved once more
+from the last run's primal and dual point (``warm=True``) and allowed to settle a little above
+its start (its value must rise; at most
+:data:`~emtraj.transcription.deadline.REPAIR_RISE`); a refined level left without an audited plan is solved once more
 on :data:`DENSER_GRID` times its grid. The limits over the whole move (the RMS
 current) join the NLP only when the audit finds them near their bound (``lazy_means``; once
 in, they stay for the finer levels). A motor speed exceeded between grid points is repaired by
@@ -166,6 +167,16 @@ REFINED_IPOPT: Mapping[str, Any] = MappingProxyType({
 #: 3e-4 ends the run after 49 of IPOPT's 223 iterations at 0.3196 s (IPOPT: 0.3183 s), 1e-4
 #: after 121 at 0.3186 s; the 20 s saved go to the finer levels, which start from it.
 LEVEL_SETTLE_RTOL = 3e-4
+
+#: Level 0's runs at μ = 1 also end once T has stayed within this fraction over 10 iterations,
+#: below its starting guess's, at an iterate feasible to 1e-6 [-] (at μ < 1 they run to IPOPT's
+#: end: a run from a starting guess can rest far above the optimum of J, see
+#: :meth:`~emtraj.transcription.deadline.Settled.arm`). Level 0 only seeds the finer levels,
+#: which go on from where it stopped: Panda fold lift, 3 segments from the guess's 0.431 s,
+#: 61 of IPOPT's 217 iterations (3.8 s against 13.0 s) at 0.3442 s (IPOPT: 0.3395 s); the
+#: 9 s saved took the plan from 6 spans' 0.3101 s to 12 spans' 0.3038 s in the 55 s budget.
+#: The SCARA's tasks end on the same plans (their level 0 converges before it settles).
+INITIAL_SETTLE_RTOL = LEVEL_SETTLE_RTOL
 
 #: The second stage at μ = 1 keeps T_f within this fraction above the first stage's [-].
 SECOND_STAGE_TOLERANCE = 1e-3
@@ -345,6 +356,8 @@ def plan_adaptive(
             level_common = common | {"max_refinements": min(max_refinements,
                                                             REFINED_MAX_REFINEMENTS),
                                      "settle": LEVEL_SETTLE_RTOL}
+        elif task.mu == 1.0:
+            level_common = common | {"settle": INITIAL_SETTLE_RTOL}
         intervals = _intervals(family, options, task.mu, density)
         try:
             run = _solve_level(

@@ -50,7 +50,7 @@ from .splines import SPLINE_KINDS, Spline, make_spline
 from .trajectory import Solution, SolverStats
 from .transcription import RawResult, SplineTranscription
 from .transcription.carry import carried_multipliers, carried_row_scale
-from .transcription.deadline import VALUE_SETTLED
+from .transcription.deadline import REPAIR_RISE, VALUE_SETTLED
 from .transcription.hull import NO_HULL, SpeedHull
 
 #: Segment counts tried when ``segments=None``: the paper's results use at most 7 control points.
@@ -547,7 +547,7 @@ class Planner(OnProblem):
                                          start_index=r.start_index,
                                          multipliers=(_warm_duals(r, problem, solved_on)
                                                       if warm else None),
-                                         below_start=False, **how)
+                                         rise=REPAIR_RISE, **how)
                            for *_, r in audited[:2]]
                 solved_on = problem
                 statuses.extend(r.status for r in results)
@@ -637,7 +637,7 @@ class Planner(OnProblem):
                 problem.solve(task, r.duration, r.free_points, start_index=r.start_index,
                               backoff=backoff, row_scale=row_scale,
                               multipliers=_warm_duals(r, problem, solved_on) if warm else None,
-                              below_start=False, **how)
+                              rise=REPAIR_RISE, **how)
                 for *_, r in audited[:2]
             ]
             solved_on = problem

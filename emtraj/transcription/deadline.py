@@ -72,6 +72,11 @@ class Deadline(ca.Callback):  # type: ignore[misc]  # casadi has no type hints
 #: The status of a run that :class:`Settled` ended (emtraj's own, not one of IPOPT's).
 VALUE_SETTLED = "Value_Settled"
 
+#: How far [-] above its start a re-solve after an audit tightening may settle: the repairs of
+#: the SCARA's Table 2 tasks and of the Panda fold lift rose T by 0.02–1.05 %; one that rests
+#: 80 % above (SCARA task 2, μ = 1, 32 spans) has not found the tightened optimum.
+REPAIR_RISE = 0.02
+
 
 class Settled(Deadline):
     """A :class:`Deadline` that also stops a run once the value watched has settled.
@@ -79,8 +84,8 @@ class Settled(Deadline):
     The value is T (x[0]) or the objective f. It has settled at an iterate where, over the last
     :attr:`window` iterations, it stayed within :attr:`rtol` (relative) of that iterate's, and
     every row of g and every variable is within :attr:`feasibility` of its bounds (the bounds of
-    the run, set by :meth:`arm`), and, if the run was armed so, the value is at or below the
-    first iterate's. :attr:`stopped` says whether the last run ended so.
+    the run, set by :meth:`arm`), and the value is at most :attr:`rise` (relative) above the
+    first iterate's (by default anywhere). :attr:`stopped` says whether the last run ended so.
     """
 
     def __init__(self, n_x: int, n_g: int, *, window: int = 10, rtol: float = 1e-9,
@@ -97,24 +102,30 @@ class Settled(Deadline):
         self.stopped = False
         self._values: deque[float] = deque(maxlen=self.window)
         self._bounds: tuple[np.ndarray, ...] | None = None
-        self.below_start = False
+        self.rise = math.inf
         self._start = math.nan  # the value at the run's first iterate
 
     def arm(self, watch: str | None, lbx: Any = None, ubx: Any = None, lbg: Any = None,
-            ubg: Any = None, rtol: float | None = None, below_start: bool = False) -> None:
+            ubg: Any = None, rtol: float | None = None, rise: float = math.inf) -> None:
         """Watch the next run's ``watch`` (``"x0"``: T, or ``"f"``: the objective; None: only
         the deadline) with these bounds, settling within ``rtol`` (None: the one given at
-        construction); with ``below_start``, only at a value at or below that of the run's
-        first iterate: a run started from a good point (a coarser level's optimum) that rests
-        above it has not improved on it yet (a run from a poor point can rest for 10 iterations
-        far from its optimum: on a SCARA task at μ = 0.6 one settled at J = 1.2751 s after 14
-        iterations, below its start's 1.3390 s, where IPOPT went on to 1.1315 s; the adaptive
-        levels start from the last level's optimum).
+        construction), and only at a value at most ``1 + rise`` times that of the run's first
+        iterate [-]. ``rise=0``: a run started from a good point (a coarser level's optimum)
+        that rests above it has not improved on it yet (a run from a poor point can rest for 10
+        iterations far from its optimum: on a SCARA task at μ = 0.6 one settled at J = 1.2751 s
+        after 14 iterations, below its start's 1.3390 s, where IPOPT went on to 1.1315 s; the
+        adaptive levels start from the last level's optimum). A small positive ``rise``: a
+        re-solve after a tightening, whose value must rise a little, but which has not found
+        the tightened optimum while it rests far above its start (SCARA task 2, μ = 1,
+        32 spans: a re-solve after a voltage row was tightened by 10 % climbed from
+        T = 1.629 s to 2.94 s, rested there feasible, and settled).
         """
         if watch not in ("x0", "f", None):
             raise ValueError(f"watch must be 'x0', 'f' or None, got {watch!r}")
         self.rtol = self._rtol if rtol is None else float(rtol)
-        self.below_start = bool(below_start)
+        if not rise >= 0.0:
+            raise ValueError(f"rise must be >= 0, got {rise!r}")
+        self.rise = float(rise)
         self._start = math.nan
         self._values.clear()
         self.stopped = False
@@ -135,7 +146,9 @@ class Settled(Deadline):
         if math.isnan(self._start):
             self._start = value
         self._values.append(value)
-        if len(self._values) < self.window or (self.below_start and not value <= self._start):
+        if len(self._values) < self.window or (
+            self.rise < math.inf and not value <= self._start + self.rise * abs(self._start)
+        ):
             return [0]
         if max(abs(v - value) for v in self._values) > self.rtol * max(abs(value), 1e-12):
             return [0]

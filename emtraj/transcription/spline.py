@@ -487,7 +487,7 @@ class SplineTranscription(OnProblem):
         multipliers: tuple[np.ndarray, np.ndarray] | None = None,
         deadline: float | None = None,
         settle: float | None = None,
-        below_start: bool = True,
+        rise: float = 0.0,
     ) -> RawResult:
         """Run the solver once from one starting guess.
 
@@ -498,9 +498,10 @@ class SplineTranscription(OnProblem):
         IPOPT stops at ``deadline`` (:func:`time.perf_counter`, s; status
         ``User_Requested_Stop``, :mod:`~emtraj.transcription.deadline`). With ``settle`` (a
         relative tolerance), the run also ends (status :data:`VALUE_SETTLED`) once T (μ = 1)
-        or J has stayed within it over the last 10 iterations, at or below its value at the
-        start (anywhere with ``below_start=False``: a re-solve after a tightening, whose value
-        must rise), at an iterate feasible to 1e-6
+        or J has stayed within it over the last 10 iterations, at most ``rise`` (relative)
+        above its value at the start (0: at or below it; a re-solve after a tightening, whose
+        value must rise a little, takes :data:`~emtraj.transcription.deadline.REPAIR_RISE`),
+        at an iterate feasible to 1e-6
         (:class:`~emtraj.transcription.deadline.Settled`).
         """
         warm = multipliers is not None and method == "ipopt"
@@ -515,7 +516,7 @@ class SplineTranscription(OnProblem):
         started = time.perf_counter()
         self._stop.arm(None if settle is None else "x0" if task.mu >= 1.0 else "f",
                        bounds["lbx"], bounds["ubx"], bounds["lbg"], bounds["ubg"],
-                       rtol=settle, below_start=below_start)
+                       rtol=settle, rise=rise)
         self._stop.at = math.inf if deadline is None else deadline
         try:
             out = solver(x0=x0, p=self.parameters(task, motors), **bounds, **duals)
