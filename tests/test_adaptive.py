@@ -32,7 +32,7 @@ from emtraj.solve import (
 )
 from emtraj.splines import make_spline
 from emtraj.transcription.carry import carried_multipliers, carried_row_scale
-from emtraj.transcription.deadline import VALUE_SETTLED, Settled
+from emtraj.transcription.deadline import REPAIR_RISE, VALUE_SETTLED, Settled
 
 ROBOTS = pathlib.Path(__file__).resolve().parent.parent / "robots"
 SCARA = str(ROBOTS / "scara_irccyn")
@@ -368,24 +368,25 @@ def test_a_minimum_time_repair_pins_the_peaks_as_grid_points(scara, monkeypatch)
     """Minimum time on 6 B-spline spans of 4 grid intervals each: the current peaks between the
     grid points; the local repair puts each peak's instant into the grid (a new NLP of the
     same family), and the plan passes the dense audit on that grid. The first run may settle
-    only below its start, the repairs' re-solves anywhere (their T_f must rise)."""
+    only below its start, the repairs' re-solves up to REPAIR_RISE above theirs (their T_f
+    must rise)."""
     planner = planner_for(scara)
     motors = planner.ocp.motors(None)
     task = planner.check_task(*SCARA_TASK3, 1.0, motors)
     family = BSplineFamily.uniform(6)
     guess = planner.starting_guess(family, task, motors, DEFAULT_STARTS[0], 0)
-    armed: list[bool] = []
+    armed: list[float] = []
     original = Settled.arm
 
-    def spy(self, *args, below_start=False, **kwargs):
-        armed.append(below_start)
-        return original(self, *args, below_start=below_start, **kwargs)
+    def spy(self, *args, rise=math.inf, **kwargs):
+        armed.append(rise)
+        return original(self, *args, rise=rise, **kwargs)
 
     monkeypatch.setattr(Settled, "arm", spy)
     run = planner.solve_family(task, family, 4, [guess], tightening="local", lazy_means=True,
                                warm=True, settle=3e-4)
     assert run.solution.stats.refinements >= 1
-    assert armed == [True] + [False] * (len(armed) - 1) and len(armed) >= 2
+    assert armed == [0.0] + [REPAIR_RISE] * (len(armed) - 1) and len(armed) >= 2
     assert run.problem.extra_points and run.problem.spline is family
     plain = planner.family_problem(family, 4)
     assert run.problem.n_points == plain.n_points + len(run.problem.extra_points)
@@ -425,6 +426,28 @@ def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara, 
     assert [lv["intervals"] for lv in levels] == [i0, i1, i2, i3]
     assert plan.metadata["stopped_by"] == "infeasible_level"
     assert plan.feasible and plan.cost == levels[2]["cost"]
+
+
+class _Stop(Exception):
+    """Ends a plan at its first level (the test has what it asked)."""
+
+
+def test_the_first_level_settles_at_minimum_time_only(scara, monkeypatch):
+    """Level 0 ends once T has settled (INITIAL_SETTLE_RTOL) at μ = 1; at μ < 1 it runs to
+    IPOPT's end (a first run from a guess may rest far above the optimum of J); the refined
+    levels settle at either."""
+    asked: list[tuple[float, bool, float | None]] = []
+
+    def spy(planner, task, family, intervals, guesses, *, first, **options):
+        asked.append((task.mu, first, options.get("settle")))
+        raise _Stop
+
+    monkeypatch.setattr(adaptive, "_solve_level", spy)
+    for mu in (1.0, 0.6):
+        with pytest.raises(_Stop):
+            emtraj.plan(scara, *SCARA_TASK3, mu=mu)
+    assert asked == [(1.0, True, adaptive.INITIAL_SETTLE_RTOL), (0.6, True, None)]
+    assert adaptive.INITIAL_SETTLE_RTOL > 0
 
 
 def test_the_first_level_is_solved_from_one_guess_unless_it_fails(monkeypatch):

@@ -17,7 +17,7 @@ from problems import double_integrator
 
 import emtraj
 from emtraj.reference import MESH_CONVERGED, reference_solution
-from emtraj.transcription.deadline import VALUE_SETTLED, Settled
+from emtraj.transcription.deadline import REPAIR_RISE, VALUE_SETTLED, Settled
 
 #: IPOPT's tolerance on T is ~1e-8 relative at tol = 1e-8; a settled run stops within the
 #: callback's rtol (1e-9) of its last iterates, at an iterate feasible to 1e-6: 1e-6 relative on
@@ -80,7 +80,7 @@ def test_the_objective_is_watched_and_an_unarmed_run_only_has_its_deadline(watch
 
 def test_armed_below_its_start_a_run_settles_only_under_its_first_value(watch):
     bounds = ([0.1, -np.inf], [10.0, np.inf], [0.0], [1.0])
-    watch.arm("x0", *bounds, below_start=True)
+    watch.arm("x0", *bounds, rise=0.0)
     # a warm start pushed inward: T rises from 1.0 to 1.2 and rests there, feasible
     above = [watch.eval(iterate([t, 0.0], t, [0.5]))[0] for t in [1.0] + [1.2] * 8]
     assert above == [0] * 9 and not watch.stopped
@@ -89,6 +89,24 @@ def test_armed_below_its_start_a_run_settles_only_under_its_first_value(watch):
     # the next run forgets the start and the rule
     watch.arm("x0", *bounds)
     assert [watch.eval(iterate([1.2, 0.0], 1.2, [0.5]))[0] for _ in range(4)] == [0, 0, 0, 1]
+
+
+def test_a_repair_settles_a_little_above_its_start_and_not_far_above_it(watch):
+    bounds = ([0.1, -np.inf], [10.0, np.inf], [0.0], [1.0])
+    # a re-solve after a tightening: from T = 1.0 its value must rise; up to 2 % it settles
+    watch.arm("x0", *bounds, rise=REPAIR_RISE)
+    near = [watch.eval(iterate([t, 0.0], t, [0.5]))[0] for t in [1.0] + [1.019] * 4]
+    assert near == [0, 0, 0, 0, 1] and watch.stopped
+    # resting 80 % above its start it has not found the tightened optimum: it goes on
+    watch.arm("x0", *bounds, rise=REPAIR_RISE)
+    far = [watch.eval(iterate([t, 0.0], t, [0.5]))[0] for t in [1.0] + [1.8] * 8]
+    assert far == [0] * 9 and not watch.stopped
+    # the bound is relative to the start's magnitude (a J of either sign)
+    watch.arm("f", *bounds, rise=0.5)
+    negative = [watch.eval(iterate([1.0, 0.0], f, [0.5]))[0] for f in [-2.0] + [-1.1] * 4]
+    assert negative == [0, 0, 0, 0, 1]
+    with pytest.raises(ValueError, match="rise must be >= 0"):
+        watch.arm("x0", *bounds, rise=-0.1)
 
 
 def test_a_run_may_set_its_own_tolerance(watch):
