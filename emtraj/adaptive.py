@@ -41,9 +41,9 @@ Audit failures within a level are repaired by row-local tightening (``tightening
 only the grid rows next to where a limit was exceeded; at μ = 1 each peak also becomes a grid
 point of the same family, :meth:`emtraj.solve.Planner.solve_family`), each re-solve started
 from the last run's primal and dual point (``warm=True``) and allowed to settle a little above
-its start (its value must rise; at most
-:data:`~emtraj.transcription.deadline.REPAIR_RISE`); a refined level left without an audited plan is solved once more
-on :data:`DENSER_GRID` times its grid. The limits over the whole move (the RMS
+its start (its value must rise; at most :data:`~emtraj.transcription.deadline.REPAIR_RISE`); a
+refined level left without an audited plan is solved once more on :data:`DENSER_GRID` times its
+grid. The limits over the whole move (the RMS
 current) join the NLP only when the audit finds them near their bound (``lazy_means``; once
 in, they stay for the finer levels). A motor speed exceeded between grid points is repaired by
 bounding that joint's speed on the control points of p'(τ) over the spans that hold the excess
