@@ -28,7 +28,8 @@ family:
    to the audit (``unfinished=True``): on the UR5 minimum time gains most of its T_f in the
    first tens of iterations;
 4. it stops at the first level whose audited J of eq. (12) improves on the best so far by less
-   than the tolerance (relative), or when the segment or time budget is reached, and returns
+   than the tolerance (relative; a level whose run was cut short by its cap or the budget does
+   not count), or when the segment or time budget is reached, and returns
    the best audited plan of all levels: never worse than level 0.
 
 Each level's NLP takes its exact derivatives pointwise
@@ -405,7 +406,9 @@ def plan_adaptive(
         # a level worse than the best (its repairs tightened the grid more than its spans
         # gained) is refined once more, from the best plan: only a second one stops
         worse = worse + 1 if gain < 0.0 else 0
-        if 0.0 <= gain < options.tolerance:
+        # a level cut short by its cap or the budget has not shown what its family gains
+        # (Panda base swing: 34 spans given the budget's last 1.3 s, 0.005 % under 21 spans)
+        if 0.0 <= gain < options.tolerance and not run.cut_short:
             stopped_by = "tolerance"
             break
         if worse > WORSE_LEVELS:

@@ -92,6 +92,13 @@ class FamilyRun:
     speed_hull: SpeedHull = NO_HULL
     """Where ``problem`` holds the motor-speed limit on p'(τ)'s control points."""
 
+    @property
+    def cut_short(self) -> bool:
+        """Whether the run the plan came from was ended by its iteration or wall-time cap or
+        its deadline (:data:`UNFINISHED`), not converged or settled.
+        """
+        return self.result.status in UNFINISHED
+
 
 @dataclass(frozen=True)
 class StartingGuess:

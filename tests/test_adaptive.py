@@ -4,6 +4,7 @@ command line's bad input."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import pathlib
@@ -426,6 +427,36 @@ def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara, 
     assert [lv["intervals"] for lv in levels] == [i0, i1, i2, i3]
     assert plan.metadata["stopped_by"] == "infeasible_level"
     assert plan.feasible and plan.cost == levels[2]["cost"]
+
+
+def test_a_level_cut_short_does_not_end_the_refinement_by_its_tolerance(scara, monkeypatch):
+    """With a 50 % tolerance level 1 ends the refinement ("tolerance"); when its run is marked
+    cut short (its cap or the budget ended it), its small gain proves nothing and level 2 is
+    solved too."""
+    original = adaptive._solve_level
+
+    def cut_at(level_index: int):
+        calls: list[int] = []
+
+        def solve(planner, task, family, intervals, guesses, *, first, **options):
+            run = original(planner, task, family, intervals, guesses, first=first, **options)
+            calls.append(family.segments)
+            if len(calls) == level_index + 1:
+                run = dataclasses.replace(run, result=dataclasses.replace(
+                    run.result, status="Maximum_WallTime_Exceeded"))
+                assert run.cut_short
+            return run
+        return solve
+
+    plans = {}
+    for cut in (None, 1):
+        monkeypatch.setattr(adaptive, "_solve_level",
+                            original if cut is None else cut_at(cut))
+        plans[cut] = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, tolerance=0.5)
+    plain, cut = [[lv["segments"] for lv in plans[k].metadata["levels"]] for k in (None, 1)]
+    assert len(plain) == 2 and plans[None].metadata["stopped_by"] == "tolerance", plain
+    assert cut[:2] == plain and len(cut) == 3, cut
+    assert plans[1].metadata["stopped_by"] == "tolerance"
 
 
 class _Stop(Exception):
