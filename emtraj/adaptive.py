@@ -174,7 +174,7 @@ LEVEL_SETTLE_RTOL = 3e-4
 #: end: a run from a starting guess can rest far above the optimum of J, see
 #: :meth:`~emtraj.transcription.deadline.Settled.arm`). Level 0 only seeds the finer levels,
 #: which go on from where it stopped: Panda fold lift, 3 segments from the guess's 0.431 s,
-#: 58 of IPOPT's 217 iterations (3.8 s against 13.0 s) at 0.3442 s (IPOPT: 0.3395 s); the
+#: 58 of IPOPT's 193 iterations (3.8 s against 13.0 s) at 0.3442 s (IPOPT: 0.3395 s); the
 #: 9 s saved took the plan from 6 spans' 0.3101 s to 12 spans' 0.3038 s in the 55 s budget.
 #: The SCARA's tasks end on the same plans (their level 0 converges before it settles).
 INITIAL_SETTLE_RTOL = LEVEL_SETTLE_RTOL
