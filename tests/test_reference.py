@@ -118,19 +118,23 @@ def test_scara_task3_mu02_below_spline_cost(scara, scara_mu1):
 
 
 #: A budget is kept up to what cannot be interrupted: the IPOPT iteration under way when it ends
-#: and a mesh's NLP build (~0.1 s for the SCARA on 160 intervals, a few on a first compile; the
-#: test below took 2.0–2.7 s alone and 3.005 s once within the whole suite, at load 1).
+#: and the mesh's setup (~0.1 s for the SCARA on 160 intervals once built; the test below took
+#: 2.0–2.7 s alone and 3.005 s once within the whole suite, at load 1, when it timed the first
+#: build too, and 4.35 s in CI's second run of the suite, where that build compiled anew).
 TOL_BUDGET = 3.0  # s
 
 
 def test_the_time_budget_stops_a_running_mesh(scara):
     # task 1 at μ = 1 on 160 intervals from the minimum-jerk guess: ~10 s measured (IPOPT's own
-    # run); the budget of 1 s ends it, and a first mesh that did not finish is an error
+    # run); the budget of 1 s ends it, and a first mesh that did not finish is an error. The
+    # first call builds (and may compile) the mesh's NLP, which no budget interrupts; the
+    # second, timed, runs on it.
     budget = 1.0
     task1 = ([0.0, -math.pi / 4], [2 * math.pi / 3, math.pi / 4])
-    started = time.perf_counter()
-    with pytest.raises(emtraj.InfeasibleTrajectoryError) as raised:
-        reference_solution(scara, *task1, mu=1.0, first_intervals=160, max_intervals=160,
-                           max_wall_time=budget)
+    for _ in ("build", "timed"):
+        started = time.perf_counter()
+        with pytest.raises(emtraj.InfeasibleTrajectoryError) as raised:
+            reference_solution(scara, *task1, mu=1.0, first_intervals=160, max_intervals=160,
+                               max_wall_time=budget)
+        assert raised.value.statuses == ("User_Requested_Stop",)
     assert time.perf_counter() - started <= budget + TOL_BUDGET
-    assert raised.value.statuses == ("User_Requested_Stop",)
