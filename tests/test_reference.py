@@ -120,7 +120,7 @@ def test_scara_task3_mu02_below_spline_cost(scara, scara_mu1):
 #: A budget is kept up to what cannot be interrupted: the IPOPT iteration under way when it ends
 #: and the mesh's setup (~0.1 s for the SCARA on 160 intervals once built; the test below took
 #: 2.0–2.7 s alone and 3.005 s once within the whole suite, at load 1, when it timed the first
-#: build too, and 4.35 s in CI's second run of the suite, where that build compiled anew).
+#: build too, and 4.35 s in CI's second run of the suite, the installed package's).
 TOL_BUDGET = 3.0  # s
 
 
