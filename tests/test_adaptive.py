@@ -465,8 +465,7 @@ class _Stop(Exception):
 
 def test_the_first_level_settles_at_minimum_time_only(scara, monkeypatch):
     """Level 0 ends once T has settled (INITIAL_SETTLE_RTOL) at μ = 1; at μ < 1 it runs to
-    IPOPT's end (a first run from a guess may rest far above the optimum of J); the refined
-    levels settle at either."""
+    IPOPT's end (a first run from a guess may rest far above the optimum of J)."""
     asked: list[tuple[float, bool, float | None]] = []
 
     def spy(planner, task, family, intervals, guesses, *, first, **options):
