@@ -11,6 +11,7 @@ from problems import SCARA_TASK3
 
 import emtraj
 from emtraj.robot import load_robot
+from emtraj.solve import DEFAULT_STARTS
 
 SCARA_DIR = pathlib.Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn"
 UR5_DIR = SCARA_DIR.parent / "ur5"
@@ -35,8 +36,10 @@ def scara_task3_plan(scara):
 
 @pytest.fixture(scope="session")
 def ur5_folded_plan():
-    """The UR5's folded move at μ = 1, quintic spline with 3 segments, planned once."""
+    """The UR5's folded move at μ = 1, quintic spline with 3 segments, planned once, from the
+    first starting guess (all four took 22 s of the suite)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the URDF's placeholder transmissions (test_real_arms)
         robot = load_robot(UR5_DIR)
-    return emtraj.plan(robot, UR5_START, UR5_GOAL, mu=1.0, spline="quintic", segments=3)
+    return emtraj.plan(robot, UR5_START, UR5_GOAL, mu=1.0, spline="quintic", segments=3,
+                       starts=DEFAULT_STARTS[:1])

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from problems import SCARA_TASK3, double_integrator
+from problems import double_integrator
 
 import emtraj
 from emtraj.binding import BindingSpan, binding_spans, describe_binding
@@ -96,9 +96,9 @@ def test_double_integrator_reference_is_bang_bang_in_current(unit_inertia):
 
 
 @pytest.fixture(scope="module")
-def scara_task3():
-    robot = emtraj.load_robot(ROBOTS / "scara_irccyn")
-    return emtraj.plan(robot, *SCARA_TASK3, mu=1.0, segments=5)
+def scara_task3(scara_task3_plan):
+    """Task 3 at μ = 1 on the paper's 5-segment quintic (the session's plan, conftest.py)."""
+    return scara_task3_plan
 
 
 def test_scara_task3_binding_matches_the_audit(scara_task3, tmp_path):

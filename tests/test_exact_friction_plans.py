@@ -3,11 +3,11 @@ every limit under the exact friction model, re-checked independently (tests/exac
 numeric Pinocchio, F_c·sign(q̇) moving, both extremes in [−F_c, F_c] at rest).
 
 A representative subset (the full set is ``benchmarks/benchmark_friction.py``): the README's
-main job (task 1, μ = 0.6, default options), Table 2's three tasks at μ = 1 with the default
-options, the UR5's folded move, and one reproduction case per spline kind (Table 4's quintic
-task 3 with 5 segments, Table 3's cubic task 3 with 6). The default options search five segment
-counts; the planner of ``emtraj.plan`` keeps its NLPs for the whole session, so the builds are
-paid once.
+main job (task 1, μ = 0.6, default options: the adaptive family), Table 2's task 3 at μ = 1 with
+the paper's quintic and its search over five segment counts, the UR5's folded move (the
+adaptive family at μ = 1), and one reproduction case per spline kind (Table 4's quintic task 3
+with 5 segments, Table 3's cubic task 3 with 6). The planner of ``emtraj.plan`` keeps its NLPs
+for the whole session, so the builds are paid once.
 """
 
 from __future__ import annotations
@@ -41,13 +41,11 @@ def _assert_within(solution: emtraj.Solution, what: str) -> None:
 
 @pytest.fixture(scope="module")
 def default_plans(scara):
-    """README's main job (the default, adaptive family) and Table 2's tasks at μ = 1 with the
-    paper's quintic and its search over segment counts."""
-    plans = {"README: task 1, μ = 0.6": emtraj.plan(scara, *TASKS[1], mu=0.6)}
-    for task in (1, 2, 3):
-        plans[f"task {task}, μ = 1"] = emtraj.plan(scara, *TASKS[task], mu=1.0,
-                                                   spline="quintic")
-    return plans
+    """README's main job (the default, adaptive family) and Table 2's task 3 at μ = 1 with the
+    paper's quintic and its search over segment counts (tasks 1 and 2 at μ = 1, on the paper's
+    segment counts, are in ``benchmarks/benchmark_friction.py``)."""
+    return {"README: task 1, μ = 0.6": emtraj.plan(scara, *TASKS[1], mu=0.6),
+            "task 3, μ = 1": emtraj.plan(scara, *TASKS[3], mu=1.0, spline="quintic")}
 
 
 def test_the_readme_and_table_2_plans_keep_their_limits(default_plans):

@@ -93,7 +93,9 @@ def plan_args(*extra: str) -> list[str]:
 
 
 def test_cli_gap_in_the_summary_json(capsys, tmp_path):
-    code = main(plan_args("--gap", "--gap-budget", "20", "--summary-json"))
+    # 8 s: the reference stops at its budget, past its first meshes (it reaches the mesh cap,
+    # 321 nodes, in 16 s)
+    code = main(plan_args("--gap", "--gap-budget", "8", "--summary-json"))
     captured = capsys.readouterr()
     assert code == 0, captured.err
     summary = json.loads(captured.out)
@@ -102,7 +104,7 @@ def test_cli_gap_in_the_summary_json(capsys, tmp_path):
     assert gap["gap_percent"] >= -gap["tolerance_percent"] - TOL_SOLVER_PERCENT, gap
     assert gap["reference_s"] >= OPTIMUM_T3 * (1 - TOL_OPTIMUM), gap
     assert gap["nodes"] == gap["history"][-1]["intervals"] + 1, gap
-    assert gap["wall_s"] <= 20 * 1.5, gap  # the budget, up to the last IPOPT iteration
+    assert gap["wall_s"] <= 8 * 1.5, gap  # the budget, up to the last IPOPT iteration
 
 
 def test_cli_gap_failure_still_writes_the_plan(capsys, tmp_path):

@@ -21,6 +21,7 @@ from emtraj import MotorTable, Planner, load_robot
 from emtraj.errors import TaskError
 from emtraj.export import load_solution, write_json
 from emtraj.ocp.options import derivative_mode
+from emtraj.solve import DEFAULT_STARTS
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 
@@ -54,8 +55,11 @@ def _parametric_and_loaded(folder: Path, drives: dict[str, tuple[float, float]],
     loaded = _robot_with_drives(folder, drives)
     motors = loaded.motor_parameters
     assert not np.array_equal(motors.gear_ratio, own.motor_parameters.gear_ratio)
-    through_parameters = Planner(own).plan(start, goal, segments=3, motors=motors)
-    reference = Planner(loaded).plan(start, goal, segments=3)
+    # one starting guess: both plans solve the same NLPs from it (the other guesses only cost
+    # time: 28 s of the suite with all four on the UR5)
+    starts = DEFAULT_STARTS[:1]
+    through_parameters = Planner(own).plan(start, goal, segments=3, motors=motors, starts=starts)
+    reference = Planner(loaded).plan(start, goal, segments=3, starts=starts)
     return own, through_parameters, reference, loaded
 
 

@@ -54,11 +54,6 @@ def unit_inertia_robot(folder: Path, a: float, speed: float = 1e6):
 
 
 @pytest.fixture(scope="module")
-def scara():
-    return emtraj.load_robot(ROBOTS / "scara_irccyn")
-
-
-@pytest.fixture(scope="module")
 def scara_mu1(scara) -> ReferenceSolution:
     """Task 3 at μ = 1 from the default minimum-jerk guess."""
     return reference_solution(scara, *TASK3, mu=1.0)
@@ -92,8 +87,10 @@ def test_infeasible_task_raises(tmp_path):
 
 
 @pytest.mark.parametrize(("spline", "segments"), [("quintic", 5), ("cubic", 6)])
-def test_scara_task3_below_spline(scara, scara_mu1, spline, segments):
-    plan = emtraj.plan(scara, *TASK3, mu=1.0, spline=spline, segments=segments)
+def test_scara_task3_below_spline(scara, scara_mu1, scara_task3_plan, spline, segments):
+    # the quintic on 5 segments is the session's plan of task 3 (conftest.py)
+    plan = (scara_task3_plan if (spline, segments) == ("quintic", 5)
+            else emtraj.plan(scara, *TASK3, mu=1.0, spline=spline, segments=segments))
     ref = scara_mu1
     case = (f"SCARA task 3, mu=1, {spline} l={segments}: T_ref={ref.duration:.4f} s, "
             f"T_spline={plan.duration:.4f} s, history {ref.history}")
