@@ -4,10 +4,10 @@ numeric Pinocchio, F_c·sign(q̇) moving, both extremes in [−F_c, F_c] at rest
 
 A representative subset (the full set is ``benchmarks/benchmark_friction.py``): the README's
 main job (task 1, μ = 0.6, default options: the adaptive family), Table 2's task 3 at μ = 1 with
-the paper's quintic and its search over five segment counts, the UR5's folded move (the
-adaptive family at μ = 1), and one reproduction case per spline kind (Table 4's quintic task 3
-with 5 segments, Table 3's cubic task 3 with 6). The planner of ``emtraj.plan`` keeps its NLPs
-for the whole session, so the builds are paid once.
+the paper's quintic and its search over five segment counts, the UR5's folded move (the paper's
+quintic on 3 segments at μ = 1), and one reproduction case per spline kind (Table 4's quintic
+task 3 with 5 segments, Table 3's cubic task 3 with 6). The planner of ``emtraj.plan`` keeps its
+NLPs for the whole session, so the builds are paid once.
 """
 
 from __future__ import annotations
