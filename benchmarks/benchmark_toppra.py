@@ -52,10 +52,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 import emtraj
-from emtraj import dynamics
+from emtraj import baseline
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 PI = math.pi
@@ -216,119 +215,24 @@ def toppra_line(robot: emtraj.Robot, start, goal, parametrizer: str, gridpoints:
 # -- (b) constant limits ------------------------------------------------------------------------
 
 
-def constant_limits(robot: emtraj.Robot, n_configurations: int = 2000, seed: int = 0):
-    """Constant per-joint (speed, acceleration, jerk) limits, conservative over the workspace.
-
-    acceleration = (K·Ī·N·η − max|G| − F_c − F_v·q̄̇) / max(M_jj + J_m·N²), the diagonal of
-    the joint-space inertia (armature included) and the gravity torque taken at their worst over
-    random configurations within the joint limits; speed = q̄̇_m / N; jerk = the current-rate
-    bound: N·η·K·dĪ_A / max(M_jj + J_m·N²). Coupling (off-diagonal inertia, Coriolis) is
-    neglected, as such tables usually do.
-    """
-    lower = np.where(np.isfinite(robot.lower), robot.lower, -PI)
-    upper = np.where(np.isfinite(robot.upper), robot.upper, PI)
-    rng = np.random.default_rng(seed)
-    data = robot.model.createData()
-    inertia = np.zeros(robot.dof)
-    gravity = np.zeros(robot.dof)
-    for q in rng.uniform(lower, upper, size=(n_configurations, robot.dof)):
-        config = dynamics.configuration_from_angles(robot.model, q)
-        inertia = np.maximum(inertia, np.diag(pin.crba(robot.model, data, config)))
-        gravity = np.maximum(gravity, np.abs(robot.gravity_torque(q)))
-    torque, speed, coulomb, viscous = joint_limits(robot)
-    m = robot.motor_parameters
-    acceleration = (torque - gravity - coulomb - viscous * speed) / inertia
-    if np.any(acceleration <= 0):
-        raise ValueError(f"{robot.name}: no torque left to accelerate: {acceleration}")
-    jerk = m.gear_ratio * m.gear_efficiency * m.torque_constant * m.current_rate_limit / inertia
-    return speed, acceleration, jerk
-
-
-def double_s_phases(h: float, v: float, a: float, j: float) -> tuple[float, float, float]:
-    """(T_j, T_a, T_v) of the fastest rest-to-rest double-S profile over h >= 0 (Biagiotti &
-    Melchiorri, Trajectory Planning for Automatic Machines and Robots, sec. 3.4)."""
-    if h <= 0:
-        return 0.0, 0.0, 0.0
-    if v * j >= a * a:
-        tj, ta = a / j, a / j + v / a
-    else:
-        tj = math.sqrt(v / j)
-        ta = 2 * tj
-    tv = h / v - ta
-    if tv >= 0:
-        return tj, ta, tv
-    if h >= 2 * a**3 / j**2:
-        tj = a / j
-        ta = (a * a / j + math.sqrt(a**4 / j**2 + 4 * h * a)) / (2 * a)
-    else:
-        tj = (h / (2 * j)) ** (1 / 3)
-        ta = 2 * tj
-    return tj, ta, 0.0
-
-
-def double_s(h: float, v: float, a: float, j: float):
-    """The profile over distance h >= 0: (duration, f(t) -> (p, p', p'', p''') arrays)."""
-    tj, ta, tv = double_s_phases(h, v, a, j)
-    durations = [tj, ta - 2 * tj, tj, tv, tj, ta - 2 * tj, tj]
-    jerks = [j, 0.0, -j, 0.0, -j, 0.0, j]
-    starts = np.concatenate([[0.0], np.cumsum(durations)])
-    states = [np.zeros(3)]  # p, v, a at the start of each phase
-    for d, jk in zip(durations, jerks, strict=True):
-        p, vel, acc = states[-1]
-        states.append(np.array([
-            p + vel * d + acc * d**2 / 2 + jk * d**3 / 6,
-            vel + acc * d + jk * d**2 / 2,
-            acc + jk * d,
-        ]))
-    states = np.array(states)
-    total = float(starts[-1])
-    scale = h / states[-1, 0] if states[-1, 0] > 0 else 0.0  # remove round-off in the end point
-
-    def f(t):
-        t = np.clip(np.asarray(t, float), 0.0, total)
-        k = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, 6)
-        d = t - starts[k]
-        p0, v0, a0 = states[k, 0], states[k, 1], states[k, 2]
-        jk = np.asarray(jerks)[k]
-        return (
-            scale * (p0 + v0 * d + a0 * d**2 / 2 + jk * d**3 / 6),
-            scale * (v0 + a0 * d + jk * d**2 / 2),
-            scale * (a0 + jk * d),
-            scale * jk,
-        )
-
-    return total, f
-
-
-def constant_limit_profile(robot: emtraj.Robot, start, goal, limits):
-    """Per-joint double-S profiles, each stretched in time to the slowest joint's duration."""
-    start, goal = np.asarray(start, float), np.asarray(goal, float)
-    speed, acceleration, jerk = limits
-    profiles = [
-        double_s(abs(goal[i] - start[i]), speed[i], acceleration[i], jerk[i])
-        for i in range(robot.dof)
-    ]
-    duration = max(p[0] for p in profiles)
-    sign = np.sign(goal - start)
+def constant_limit_profile(robot: emtraj.Robot, start, goal, limits: baseline.ConstantLimits):
+    """The constant-limit profile of :mod:`emtraj.baseline` (what ``emtraj.plan`` offers as its
+    baseline at μ = 1): (T [s], sampler(t) -> (q, q̇, q̈, q⃛))."""
+    profile = baseline.jerk_limited_profile(np.asarray(start, float), np.asarray(goal, float),
+                                            limits)
 
     def sample(t):
-        out = [np.zeros((len(t), robot.dof)) for _ in range(4)]
-        for i, (t_i, f) in enumerate(profiles):
-            lam = t_i / duration  # time scaling: derivatives shrink by lam^k
-            values = f(lam * np.asarray(t))
-            for k in range(4):
-                out[k][:, i] = sign[i] * values[k] * lam**k
-        out[0] += start
-        return tuple(out)
+        return tuple(profile.evaluate(t, k) for k in range(4))
 
-    return duration, sample
+    return profile.duration, sample
 
 
 # -- the table ----------------------------------------------------------------------------------
 
 
 def run_case(
-    case: Case, robot: emtraj.Robot, limits, samples: int, notes: list[str],
+    case: Case, robot: emtraj.Robot, limits: baseline.ConstantLimits, samples: int,
+    notes: list[str],
     segments: int | None = None,
 ) -> list[dict]:
     rows = []
@@ -460,11 +364,11 @@ def main(argv=None) -> int:
                 # placeholders); the motor table's gear ratio wins, with a warning per joint.
                 warnings.simplefilter("ignore", UserWarning)
                 robots[case.robot] = emtraj.load_robot(ROBOTS / case.robot)
-            limits[case.robot] = constant_limits(robots[case.robot])
-            speed, acceleration, jerk = limits[case.robot]
-            log(f"{case.robot}: constant limits: speed {np.round(speed, 3)} rad/s, "
-                f"acceleration {np.round(acceleration, 2)} rad/s^2, jerk {np.round(jerk, 0)} "
-                "rad/s^3")
+            robot = robots[case.robot]
+            limits[case.robot] = known = baseline.constant_limits(robot, robot.motor_parameters)
+            log(f"{case.robot}: constant limits: speed {np.round(known.speed, 3)} rad/s, "
+                f"acceleration {np.round(known.acceleration, 2)} rad/s^2, jerk "
+                f"{np.round(known.jerk, 0)} rad/s^3")
         rows.extend(
             run_case(case, robots[case.robot], limits[case.robot], args.samples, notes,
                      args.segments)

@@ -56,6 +56,16 @@ Minimum time (μ = 1) has many optima: joints that do not set T_f may move anyho
 (:data:`SECOND_STAGE_TOLERANCE`) then keeps T_f within that fraction of the first stage's and
 minimises the electrical energy of eq. (12) (μ = 0) on the best level's family, so that idle
 joints stay still unless moving them shortens the move.
+
+At μ = 1 the simple baseline, a jerk-limited profile per joint under constant worst-case limits
+(:mod:`emtraj.baseline`), takes part too. It is a member of a C2 quintic B-spline family, so it
+is audited like a plan. When it passes the audit and is faster than level 0 (a speed-bound
+move: few quintic segments cannot cruise at the motor-speed limit), level 1 starts from it, on
+the family refined from level 0 with the profile's phase switches added (:func:`_seeded`; if
+that level passes no audit, the level refined from level 0 runs instead): Panda base swing
+1.851 s against 1.900 s from level 0, the profile's 1.943 s. And when it is still faster than
+every level at the end, it is the plan (``metadata["baseline"]``): a move whose refinement the
+time budget cuts is never slower than what a user would write without emtraj.
 """
 
 from __future__ import annotations
@@ -70,6 +80,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .baseline import constant_limit_solution
 from .bspline import MIN_CONTINUITY, BSplineFamily
 from .errors import InfeasibleTrajectoryError, TaskError
 from .motors import MotorParameters
@@ -243,6 +254,9 @@ class AdaptiveOptions:
     """... and at least about this many grid points in all."""
     second_stage: bool = True
     """At μ = 1, minimise the energy with T_f within :data:`SECOND_STAGE_TOLERANCE`."""
+    baseline: bool = True
+    """At μ = 1, return the constant-limit profile (:mod:`emtraj.baseline`) when it passes the
+    audit and is faster than every level."""
 
     def check(self) -> None:
         """Raise TaskError naming the option that is out of range."""
@@ -320,7 +334,9 @@ def plan_adaptive(
     ``"max_segments"``, ``"time_budget"``, ``"levels"``, ``"no_split"``, ``"no_gain"``:
     :data:`WORSE_LEVELS` + 1 levels in a row were worse than the best, or
     ``"infeasible_level"``: a refined level passed no audit, also on :data:`DENSER_GRID` times
-    its grid), and at μ = 1 ``"second_stage"``.
+    its grid), and at μ = 1 ``"second_stage"`` and ``"baseline"`` (:func:`_baseline_summary`;
+    when ``"used"``, the plan is that profile, with ``stats.status``
+    :data:`~emtraj.baseline.BASELINE_STATUS`).
 
     Raises:
         TaskError: An option out of range.
@@ -337,6 +353,8 @@ def plan_adaptive(
         if options.initial_family == INITIAL_QUINTIC
         else BSplineFamily.uniform(options.initial_segments, options.degree, options.continuity))
     guesses = [planner.starting_guess(family, task, motors, s, i) for i, s in enumerate(starts)]
+    peer = _baseline(planner, task, motors, options, solver) if (
+        task.mu == 1.0 and options.baseline) else None
     common: dict[str, Any] = {"solver": solver, "motors": motors, "derivatives": derivatives,
                               "max_refinements": max_refinements, "tightening": "local",
                               "lazy_means": True}
@@ -348,6 +366,8 @@ def plan_adaptive(
     worse = 0  # levels in a row worse than the best
     first_starts = 0  # the starting guesses level 0 was solved from
     density = 1  # grid intervals per span, times _intervals' (DENSER_GRID after a failure)
+    unseeded = None  # the level refined from level 0, while a level seeded from the peer runs
+    seeded_from_peer = False  # whether level 1 started from the constant-limit profile
     for level in range(options.max_levels + 1):
         report("level", f"adaptive refinement, level {level}: {_label(family)}, "
                f"{family.segments} segments")
@@ -376,6 +396,16 @@ def plan_adaptive(
             if _spent(levels_budget, started):
                 stopped_by = "time_budget"
                 break
+            if unseeded is not None:
+                # the level seeded from the constant-limit profile passed no audit: the level
+                # refined from level 0 instead
+                family, guesses = unseeded
+                unseeded = None
+                report("level", f"the seeded level passed no audit; {family.segments} segments "
+                       "refined from level 0")
+                carried = _carried(planner, best, family,
+                                   _intervals(family, options, task.mu, density))
+                continue
             if density == 1:
                 # its peaks between grid points outran the repairs: the same family again, on
                 # a denser grid (and the levels after it), from the same start
@@ -389,6 +419,7 @@ def plan_adaptive(
             # a second refined level that passes no audit ends the refinement: the best stands
             stopped_by = "infeasible_level"
             break
+        unseeded = None
         outcome = run.solution
         if level == 0:
             first_starts = outcome.stats.starts
@@ -425,6 +456,15 @@ def plan_adaptive(
             break
         guesses = [(best.solution.duration,
                     refined.project(best.solution.spline, best.solution.waypoints)[1:-1])]
+        if level == 0 and peer is not None and peer.feasible and peer.cost < best.solution.cost:
+            # a speed-bound move: level 1 starts from the profile, which level 0 could not reach
+            seeded = _seeded(refined, peer)
+            if seeded is not None and seeded[0].segments <= options.max_segments:
+                report("level", f"level 1 seeded from the constant-limit profile "
+                       f"({peer.duration:.4g} s; level 0: {best.solution.duration:.4g} s)")
+                unseeded = (refined, guesses)
+                refined, guesses = seeded[0], [seeded[1]]
+                seeded_from_peer = True
         carried = _carried(planner, best, refined,
                            _intervals(refined, options, task.mu, density))
         family = refined
@@ -438,6 +478,17 @@ def plan_adaptive(
     solve_time = sum(level.solve_time for level in levels)
     build_time = sum(level.build_time for level in levels)
     solution = best.solution
+    if peer is not None:
+        metadata["baseline"] = _baseline_summary(peer, used=peer.feasible
+                                                 and peer.cost < solution.cost,
+                                                 seeded=seeded_from_peer)
+        if metadata["baseline"]["used"]:
+            report("baseline", f"the constant-limit profile ({peer.duration:.4g} s) is faster "
+                   f"than the refinement's best ({solution.duration:.4g} s): it is the plan")
+            solution, second_stage = peer, False
+            metadata["second_stage"] = {"applied": False, "reason": "the plan is the "
+                                        "constant-limit profile", "tolerance":
+                                        SECOND_STAGE_TOLERANCE}
     if second_stage:
         report("second_stage", f"second stage: least energy within "
                f"{100 * SECOND_STAGE_TOLERANCE:g} % of the minimum time")
@@ -452,7 +503,9 @@ def plan_adaptive(
         deadline = _deadline(options, started)
         if deadline is not None:
             deadline = max(deadline, time.perf_counter() + floor)
-        solution, second = _second_stage(planner, task, best, common, best_options, deadline)
+        ceiling = peer.duration if peer is not None and peer.feasible else math.inf
+        solution, second = _second_stage(planner, task, best, common, best_options, deadline,
+                                         ceiling)
         metadata["second_stage"] = second
         solve_time += second.get("solve_time", 0.0)
         build_time += second.get("build_time", 0.0)
@@ -500,6 +553,54 @@ def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals:
         out["multipliers"] = [carried_multipliers(problem, run.problem, run.result.lam_x,
                                                   run.result.lam_g)]
     return out
+
+
+def _baseline(planner: Planner, task: Task, motors: MotorParameters,
+              options: AdaptiveOptions, solver: str) -> Solution | None:
+    """The constant-limit profile of the task, audited (None when no constant acceleration
+    limit exists: a joint's peak torque does not cover its worst gravity torque).
+    """
+    try:
+        peer = constant_limit_solution(
+            planner.robot, task, motors, planner.constraints, planner.audit_friction,
+            options.points_per_segment or MIN_TIME_POINTS_PER_SEGMENT, options.min_points,
+            solver)
+    except TaskError as exc:
+        report("baseline", f"no constant-limit profile: {exc}")
+        return None
+    verdict = "passes" if peer.feasible else "fails"
+    report("baseline", f"constant-limit profile: T_f = {peer.duration:.4g} s, {verdict} the "
+           "audit")
+    return peer
+
+
+def _seeded(refined: BSplineFamily, peer: Solution
+            ) -> tuple[BSplineFamily, tuple[float, np.ndarray]] | None:
+    """Level 1's family and starting guess from the constant-limit profile ``peer``: the family
+    refined from level 0 with the profile's phase switches added where they are at least
+    :data:`MIN_SPAN_SECONDS` from every breakpoint kept (its spans of a few μs, where two joints
+    switch nearly together, would make the NLP ill-conditioned), and the profile projected on
+    it (exactly where no switch was left out). None when the profile is not a B-spline.
+    """
+    if not isinstance(peer.spline, BSplineFamily):
+        return None
+    kept = list(refined.knot_fractions)
+    for x in peer.spline.knot_fractions[1:-1]:
+        if np.min(np.abs(np.asarray(kept) - x)) * peer.duration >= MIN_SPAN_SECONDS:
+            kept.append(float(x))
+    family = refined.with_breakpoints(np.sort(kept))
+    return family, (peer.duration, family.project(peer.spline, peer.waypoints)[1:-1])
+
+
+def _baseline_summary(peer: Solution, used: bool, seeded: bool) -> dict[str, Any]:
+    """``metadata["baseline"]``: the profile's T_f [s], whether it passed the audit, its worst
+    ratio to a limit (constraint, joint, ratio), whether level 1 started from it and whether
+    it is the plan.
+    """
+    worst = max(peer.audit.checks, key=lambda c: c.ratio)
+    return {"duration": peer.duration, "feasible": peer.feasible, "seeded": seeded, "used": used,
+            "worst": {"constraint": worst.constraint, "joint": worst.joint,
+                      "ratio": worst.ratio}}
 
 
 def _label(family: Spline) -> str:
@@ -595,13 +696,17 @@ def _refine(best: Solution, options: AdaptiveOptions) -> BSplineFamily | None:
 def _second_stage(
     planner: Planner, task: Task, first_run: FamilyRun, common: dict[str, Any],
     solver_options: Mapping[str, Any] | None, deadline: float | None,
+    ceiling: float = math.inf,
 ) -> tuple[Solution, dict[str, Any]]:
     """Minimise the energy of eq. (12) with T_f in [T*, T* (1 + tolerance)] on the NLP of the
     minimum-time run ``first_run``, started from its primal-dual point and row tightening; its
     plan if that fails the audit or stops after ``deadline`` (:func:`time.perf_counter`, s).
+    T_f also stays at most ``ceiling`` [s] (the constant-limit profile's, when it passed the
+    audit: a plan within the tolerance of the minimum is never slower than it).
     """
     first = first_run.solution
-    bounds = (first.duration, first.duration * (1.0 + SECOND_STAGE_TOLERANCE))
+    bounds = (first.duration, max(first.duration, min(
+        first.duration * (1.0 + SECOND_STAGE_TOLERANCE), ceiling)))
     energy_task = dataclasses.replace(task, mu=0.0)
     family = first.spline
     # the same NLP: its row tightening and multipliers hold as they are (the multipliers are

@@ -423,6 +423,13 @@ def _family_text(solution: Any) -> str:
     """
     family = solution.spline
     levels = solution.metadata.get("levels")
+    peer = solution.metadata.get("baseline")
+    if isinstance(peer, dict) and peer.get("used") and isinstance(levels, list):
+        best = min((level["duration"] for level in levels if level.get("feasible")),
+                   default=math.nan)
+        return (f"the constant-limit jerk-limited profile (a B-spline of degree {family.degree}, "
+                f"C2, {solution.segments} segments): faster than the adaptive refinement's "
+                f"best, {best:.4f} s after {len(levels)} levels")
     if solution.spline_kind != "bspline":
         first = " (the adaptive refinement's level 0: no finer level improved it)" if (
             isinstance(levels, list)) else ""
@@ -602,6 +609,7 @@ def _plan(args) -> int:
             "spline": solution.spline_kind,
             "segments": solution.segments,
             "tolerance_reached": solution.metadata.get("tolerance_reached"),
+            "baseline": solution.metadata.get("baseline"),
             "mu": solution.mu,
             **_summary(solution.audit, solution.duration),
             "solve_s": solution.stats.solve_time,

@@ -24,6 +24,7 @@ from emtraj.cli import main
 from emtraj.export import load_solution, write_json
 from emtraj.robot import load_robot
 from emtraj.solve import (
+    ADAPTIVE_STARTS,
     DEFAULT_STARTS,
     Planner,
     _peak_points,
@@ -547,13 +548,20 @@ def test_the_second_stage_keeps_idle_joints_still():
     exceeded the motor speed between grid points); the first stage's plan leaves it 0.115 rad
     from rest, at up to its speed limit (3.1 rad/s).
     (On the SCARA an idle elbow is not free: folding it shortens the swing of the base.)
+    The constant-limit profile is left out (``baseline=False``): within 8 spans it is faster
+    than the refinement on this speed-bound move, and would be the plan, with no second stage.
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the URDF's placeholder transmissions
         robot = load_robot(ROBOTS / "ur5", lock={"shoulder_lift_joint": -1.57,
                                                 "elbow_joint": 1.57, "wrist_1_joint": -1.57})
     start, goal = (0.0, -1.57, 0.0), (2.0, -1.57, 0.0)
-    plan = emtraj.plan(robot, start, goal, mu=1.0, spline="adaptive", max_segments=8)
+    planner = planner_for(robot)
+    motors = robot.motor_parameters
+    options = AdaptiveOptions(max_segments=8, time_budget=adaptive.DEFAULT_TIME_BUDGET,
+                              baseline=False)
+    plan = adaptive.plan_adaptive(planner, planner.check_task(start, goal, 1.0, motors), motors,
+                                  options=options, starts=DEFAULT_STARTS[:ADAPTIVE_STARTS])
     second = plan.metadata["second_stage"]
     assert second["applied"], second
     first = second["first_stage_duration"]
