@@ -9,6 +9,7 @@ constraints (Chettibi & Lemoine, 2007).
 
 from .adaptive import AdaptiveOptions
 from .audit import Audit, FrictionFlip, LimitCheck, audit_trajectory
+from .baseline import ConstantLimits, JerkLimitedProfile, constant_limits, jerk_limited_profile
 from .binding import BindingSpan
 from .bspline import BSplineFamily
 from .catalog import (
@@ -65,6 +66,7 @@ __all__ = [
     "BSplineFamily",
     "BindingSpan",
     "Constraint",
+    "ConstantLimits",
     "Catalog",
     "CatalogAmplifier",
     "CatalogError",
@@ -78,6 +80,7 @@ __all__ = [
     "FrictionFlip",
     "FrictionModel",
     "InfeasibleTrajectoryError",
+    "JerkLimitedProfile",
     "Interrupted",
     "JointSizing",
     "JointLockError",
@@ -124,11 +127,13 @@ __all__ = [
     "__version__",
     "audit_csv",
     "audit_trajectory",
+    "constant_limits",
     "evaluate_signals",
     "drive_motor",
     "load_catalog",
     "draft_motor_table",
     "load_motor_table",
+    "jerk_limited_profile",
     "load_solution",
     "load_robot",
     "make_spline",

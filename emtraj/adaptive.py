@@ -61,11 +61,12 @@ At μ = 1 the simple baseline, a jerk-limited profile per joint under constant w
 (:mod:`emtraj.baseline`), takes part too. It is a member of a C2 quintic B-spline family, so it
 is audited like a plan. When it passes the audit and is faster than level 0 (a speed-bound
 move: few quintic segments cannot cruise at the motor-speed limit), level 1 starts from it, on
-the family refined from level 0 with the profile's phase switches added (:func:`_seeded`; if
-that level passes no audit, the level refined from level 0 runs instead): Panda base swing
-1.851 s against 1.900 s from level 0, the profile's 1.943 s. And when it is still faster than
-every level at the end, it is the plan (``metadata["baseline"]``): a move whose refinement the
-time budget cuts is never slower than what a user would write without emtraj.
+the family refined from level 0 with the phase switches of the joints that set the profile's
+T added (:func:`_seeded`; if that level passes no audit, the level refined from level 0 runs
+instead): Panda base swing 1.851 s against 1.900 s from level 0, the profile's 1.943 s. And
+when it is still faster than every level at the end, it is the plan (``metadata["baseline"]``),
+and the second stage keeps T_f at or below it: a move whose refinement the time budget cuts is
+never slower than what a user would write without emtraj.
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .baseline import constant_limit_solution
+from .baseline import constant_limit_solution, constant_limits, jerk_limited_profile
 from .bspline import MIN_CONTINUITY, BSplineFamily
 from .errors import InfeasibleTrajectoryError, TaskError
 from .motors import MotorParameters
@@ -353,8 +354,8 @@ def plan_adaptive(
         if options.initial_family == INITIAL_QUINTIC
         else BSplineFamily.uniform(options.initial_segments, options.degree, options.continuity))
     guesses = [planner.starting_guess(family, task, motors, s, i) for i, s in enumerate(starts)]
-    peer = _baseline(planner, task, motors, options, solver) if (
-        task.mu == 1.0 and options.baseline) else None
+    peer, pacing = _baseline(planner, task, motors, options, solver) if (
+        task.mu == 1.0 and options.baseline) else (None, np.zeros(0))
     common: dict[str, Any] = {"solver": solver, "motors": motors, "derivatives": derivatives,
                               "max_refinements": max_refinements, "tightening": "local",
                               "lazy_means": True}
@@ -458,7 +459,7 @@ def plan_adaptive(
                     refined.project(best.solution.spline, best.solution.waypoints)[1:-1])]
         if level == 0 and peer is not None and peer.feasible and peer.cost < best.solution.cost:
             # a speed-bound move: level 1 starts from the profile, which level 0 could not reach
-            seeded = _seeded(refined, peer)
+            seeded = _seeded(refined, peer, pacing)
             if seeded is not None and seeded[0].segments <= options.max_segments:
                 report("level", f"level 1 seeded from the constant-limit profile "
                        f"({peer.duration:.4g} s; level 0: {best.solution.duration:.4g} s)")
@@ -556,36 +557,42 @@ def _carried(planner: Planner, run: FamilyRun, family: BSplineFamily, intervals:
 
 
 def _baseline(planner: Planner, task: Task, motors: MotorParameters,
-              options: AdaptiveOptions, solver: str) -> Solution | None:
-    """The constant-limit profile of the task, audited (None when no constant acceleration
-    limit exists: a joint's peak torque does not cover its worst gravity torque).
+              options: AdaptiveOptions, solver: str) -> tuple[Solution | None, np.ndarray]:
+    """The constant-limit profile of the task as a plan, audited, and the phase switches
+    [normalised time] of the joints that set its T (None when no constant acceleration limit
+    exists: a joint's peak torque does not cover its worst gravity torque and friction).
     """
     try:
-        peer = constant_limit_solution(
-            planner.robot, task, motors, planner.constraints, planner.audit_friction,
-            options.points_per_segment or MIN_TIME_POINTS_PER_SEGMENT, options.min_points,
-            solver)
+        profile = jerk_limited_profile(task.start, task.goal,
+                                       constant_limits(planner.robot, motors))
     except TaskError as exc:
         report("baseline", f"no constant-limit profile: {exc}")
-        return None
+        return None, np.zeros(0)
+    peer = constant_limit_solution(
+        planner.robot, profile, task.mu, motors, planner.constraints, planner.audit_friction,
+        options.points_per_segment or MIN_TIME_POINTS_PER_SEGMENT, options.min_points, solver)
     verdict = "passes" if peer.feasible else "fails"
     report("baseline", f"constant-limit profile: T_f = {peer.duration:.4g} s, {verdict} the "
            "audit")
-    return peer
+    return peer, profile.pacing_switches
 
 
-def _seeded(refined: BSplineFamily, peer: Solution
+def _seeded(refined: BSplineFamily, peer: Solution, switches: np.ndarray
             ) -> tuple[BSplineFamily, tuple[float, np.ndarray]] | None:
     """Level 1's family and starting guess from the constant-limit profile ``peer``: the family
-    refined from level 0 with the profile's phase switches added where they are at least
-    :data:`MIN_SPAN_SECONDS` from every breakpoint kept (its spans of a few μs, where two joints
-    switch nearly together, would make the NLP ill-conditioned), and the profile projected on
-    it (exactly where no switch was left out). None when the profile is not a B-spline.
+    refined from level 0 with the phase switches of the joints that set the profile's T
+    (``switches``, normalised time) added where they are at least :data:`MIN_SPAN_SECONDS`
+    from every breakpoint kept, and the profile projected on it (least squares: the stretched
+    joints' switches are left out). With every joint's switches the family grows too large
+    for the budget (Panda reach: 35 spans at level 1, no plan better than the profile in 55 s;
+    with the pacing joints' only, 7 spans, then 12 and 20: 0.4734 s), and spans of a few μs
+    where two joints switch nearly together make the NLP ill-conditioned. None when the
+    profile is not a B-spline.
     """
     if not isinstance(peer.spline, BSplineFamily):
         return None
     kept = list(refined.knot_fractions)
-    for x in peer.spline.knot_fractions[1:-1]:
+    for x in switches:
         if np.min(np.abs(np.asarray(kept) - x)) * peer.duration >= MIN_SPAN_SECONDS:
             kept.append(float(x))
     family = refined.with_breakpoints(np.sort(kept))

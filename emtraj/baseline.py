@@ -34,7 +34,6 @@ from .errors import TaskError
 from .friction import FrictionModel
 from .grids import audit_grid
 from .motors import MotorParameters, reflected_inertia
-from .ocp import Task
 from .robot import Robot
 from .trajectory import Solution, SolverStats
 
@@ -169,6 +168,18 @@ class JerkLimitedProfile:
         s[-1] = 1.0
         return s
 
+    @property
+    def pacing_switches(self) -> np.ndarray:
+        """The interior phase switches [normalised time] of the joints whose own profile lasts
+        T: those that set the duration, run at their limits, not stretched (sorted).
+        """
+        out: list[float] = []
+        for starts in self.phase_starts:
+            if starts[-1] >= self.duration * (1 - 1e-12):
+                out.extend((starts[1:-1] / starts[-1]).tolist())
+        s = np.unique(np.asarray(out, dtype=float))
+        return s[(s > 0.0) & (s < 1.0)]
+
     def evaluate(self, t: Sequence[float] | np.ndarray, order: int = 0) -> np.ndarray:
         """The ``order``-th time derivative (0 .. 3) at times ``t`` [s]: (n_times, n_joints)."""
         times = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
@@ -251,31 +262,27 @@ def as_bspline(profile: JerkLimitedProfile, degree: int = 5) -> tuple[BSplineFam
 
 
 def constant_limit_solution(
-    robot: Robot, task: Task, motors: MotorParameters, constraints: Sequence[Constraint],
-    friction: FrictionModel, points_per_span: int, min_points: int, solver: str = "ipopt",
+    robot: Robot, profile: JerkLimitedProfile, mu: float, motors: MotorParameters,
+    constraints: Sequence[Constraint], friction: FrictionModel, points_per_span: int,
+    min_points: int, solver: str = "ipopt",
 ) -> Solution:
-    """The baseline profile of ``task`` as a :class:`~emtraj.Solution` on its B-spline
-    (:func:`as_bspline`), audited densely under ``friction`` like a plan whose optimiser grid
-    had ``points_per_span`` intervals per span and at least ``min_points`` points; it may fail
-    the audit (``solution.feasible``): the caller decides.
-
-    Raises:
-        TaskError: No constant acceleration limit exists (:func:`constant_limits`).
+    """A profile (:func:`jerk_limited_profile`) as a :class:`~emtraj.Solution` on its B-spline
+    (:func:`as_bspline`), audited densely under ``friction`` like a plan at ``mu`` whose
+    optimiser grid had ``points_per_span`` intervals per span and at least ``min_points``
+    points; it may fail the audit (``solution.feasible``): the caller decides.
     """
-    profile = jerk_limited_profile(task.start, task.goal, constant_limits(robot, motors))
     family, waypoints = as_bspline(profile)
     duration = profile.duration
     points = family.segments * max(points_per_span, -(-min_points // family.segments)) + 1
     t = audit_grid(family, waypoints, points) * duration
     kinematics = {"t": t} | {name: family.evaluate(waypoints, duration, t, k)
                              for k, name in enumerate(("q", "qd", "qdd", "qddd"))}
-    audit = audit_trajectory(robot, kinematics, motors, constraints, mu=task.mu,
-                             friction=friction)
+    audit = audit_trajectory(robot, kinematics, motors, constraints, mu=mu, friction=friction)
     stats = SolverStats(solver=solver, status=BASELINE_STATUS, iterations=0, solve_time=0.0,
                         build_time=0.0, starts=0, grid_points=points)
     return Solution(
         robot=robot, spline_kind=family.kind, knot_fractions=family.knot_fractions.copy(),
-        waypoints=waypoints, duration=duration, cost=audit.cost, mu=task.mu, motors=motors,
+        waypoints=waypoints, duration=duration, cost=audit.cost, mu=mu, motors=motors,
         audit=audit, stats=stats, energy=audit.energy, constraints=tuple(constraints),
         family=family,
     )

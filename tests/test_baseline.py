@@ -77,6 +77,10 @@ def test_joints_are_stretched_to_the_slowest_and_a_joint_that_stays_stays():
     own = baseline.jerk_limited_profile(np.zeros(1), np.array([2.0]), _limits(3.0, 9, 900))
     lam = own.duration / profile.duration
     assert np.abs(profile.evaluate(t, 3)[:, 1]).max() == pytest.approx(900.0 * lam**3)
+    # the joint that sets T paces the move: its six interior switches, no other joint's
+    starts = slowest.phase_starts[0]
+    np.testing.assert_allclose(profile.pacing_switches, starts[1:-1] / starts[-1], rtol=1e-15)
+    assert profile.breakpoints.size > profile.pacing_switches.size + 2
     with pytest.raises(TaskError, match="same configuration"):
         baseline.jerk_limited_profile(np.zeros(3), np.zeros(3), limits)
 
@@ -201,7 +205,9 @@ def test_a_baseline_that_fails_the_audit_says_where(scara):
     planner = planner_for(scara)
     motors = scara.motor_parameters
     task = planner.check_task([0.0, -math.pi / 4], [2 * math.pi / 3, math.pi / 4], 1.0, motors)
-    peer = baseline.constant_limit_solution(scara, task, motors, planner.constraints,
+    profile = baseline.jerk_limited_profile(task.start, task.goal,
+                                            baseline.constant_limits(scara, motors))
+    peer = baseline.constant_limit_solution(scara, profile, 1.0, motors, planner.constraints,
                                             planner.audit_friction, 6, 64)
     assert not peer.feasible
     assert peer.audit.violations[0].constraint == "current"
