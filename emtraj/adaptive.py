@@ -63,10 +63,10 @@ is audited like a plan. When it passes the audit and is faster than level 0 (a s
 move: few quintic segments cannot cruise at the motor-speed limit), level 1 starts from it, on
 the family refined from level 0 with the phase switches of the joints that set the profile's
 T added (:func:`_seeded`; if that level passes no audit, the level refined from level 0 runs
-instead): Panda base swing 1.851 s against 1.900 s from level 0, the profile's 1.943 s. And
-when it is still faster than every level at the end, it is the plan (``metadata["baseline"]``),
-and the second stage keeps T_f at or below it: a move whose refinement the time budget cuts is
-never slower than what a user would write without emtraj.
+instead): Panda base swing 1.851 s against 1.900 s refined from level 0 alone, the profile's
+1.943 s. And when it is still faster than every level at the end, it is the plan
+(``metadata["baseline"]``), and the second stage keeps T_f at or below it: a move whose
+refinement the time budget cuts is never slower than what a user would write without emtraj.
 """
 
 from __future__ import annotations
@@ -256,8 +256,9 @@ class AdaptiveOptions:
     second_stage: bool = True
     """At μ = 1, minimise the energy with T_f within :data:`SECOND_STAGE_TOLERANCE`."""
     baseline: bool = True
-    """At μ = 1, return the constant-limit profile (:mod:`emtraj.baseline`) when it passes the
-    audit and is faster than every level."""
+    """At μ = 1, audit the constant-limit profile (:mod:`emtraj.baseline`); when it passes,
+    start level 1 from it if it is faster than level 0, return it if it is faster than every
+    level, and keep the second stage's T_f at or below it."""
 
     def check(self) -> None:
         """Raise TaskError naming the option that is out of range."""
