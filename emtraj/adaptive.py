@@ -44,7 +44,13 @@ point of the same family, :meth:`emtraj.solve.Planner.solve_family`), each re-so
 from the last run's primal and dual point (``warm=True``) and allowed to settle a little above
 its start (its value must rise; at most :data:`~emtraj.transcription.deadline.REPAIR_RISE`); a
 refined level left without an audited plan is solved once more on :data:`DENSER_GRID` times its
-grid. The limits over the whole move (the RMS
+grid. A level whose repairs end (its refinements, or the time budget) with no plan that passes
+the audit offers its best run slowed down in time instead, by the least factor up to
+:data:`LEVEL_STRETCH` under which it passes (:func:`emtraj.solve.stretched`, a bisection of cheap
+audits: 15 in 1.0 s on a 12-span Panda plan; ``metadata["stretched"]``): on a torque-bound move
+whose finest level the budget cuts 0.5–1 % over a current limit, that level's plan then beats
+the coarser level's by the spans it gained (Panda fold lift: the 12-span level's 0.3142 s of the
+6-span level stood when its last repair was cut). The limits over the whole move (the RMS
 current) join the NLP only when the audit finds them near their bound (``lazy_means``; once
 in, they stay for the finer levels). A motor speed exceeded between grid points is repaired by
 bounding that joint's speed on the control points of p'(τ) over the spans that hold the excess
@@ -152,6 +158,11 @@ MIN_SOLVE_SECONDS = 1.0
 #: the rest, so that the whole plan ends within the budget (the second stage used to get 10 s
 #: beyond it: 70 s for a 60 s budget on the UR5 and Panda moves).
 SECOND_STAGE_SHARE = 0.15
+
+#: When a level's repairs end (its refinements or the time budget) with no plan passing the
+#: audit, its best run slowed down in time by at most this fraction [-] may pass instead
+#: (:func:`emtraj.solve.stretched`); the second stage's by at most its tolerance.
+LEVEL_STRETCH = 0.03
 
 #: The least wall time [s] a second stage is given when the levels ran past their share.
 SECOND_STAGE_MIN_SECONDS = 1.0
@@ -359,7 +370,7 @@ def plan_adaptive(
         task.mu == 1.0 and options.baseline) else (None, np.zeros(0))
     common: dict[str, Any] = {"solver": solver, "motors": motors, "derivatives": derivatives,
                               "max_refinements": max_refinements, "tightening": "local",
-                              "lazy_means": True}
+                              "lazy_means": True, "stretch": LEVEL_STRETCH}
     levels: list[RefinementLevel] = []
     best: FamilyRun | None = None
     best_options = solver_options
@@ -729,7 +740,7 @@ def _second_stage(
             energy_task, family, first_run.problem.intervals_per_segment,
             [(first.duration, first.waypoints[1:-1])], duration_bounds=bounds,
             solver_options=solver_options, warm=True, deadline=deadline, unfinished=True,
-            **(common | warm),
+            **(common | warm | {"stretch": bounds[1] / first.duration - 1.0}),
         ).solution
     except InfeasibleTrajectoryError as exc:
         return first, {"applied": False, "reason": str(exc), "tolerance":

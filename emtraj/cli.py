@@ -435,6 +435,10 @@ def _family_text(solution: Any) -> str:
             isinstance(levels, list)) else ""
         return f"{solution.spline_kind} spline, {solution.segments} segments{first}"
     after = f" after {len(levels)} levels" if isinstance(levels, list) else ""
+    factor = solution.metadata.get("stretched")
+    if isinstance(factor, float):
+        after += (f" (its repairs cut short: slowed down by {100 * (factor - 1):.2f} % to pass "
+                  "the audit)")
     return (f"adaptive B-spline (degree {family.degree}, C{int(min(family.continuity, default=2))}"
             f"), {solution.segments} segments{after}")
 
@@ -610,6 +614,7 @@ def _plan(args) -> int:
             "segments": solution.segments,
             "tolerance_reached": solution.metadata.get("tolerance_reached"),
             "baseline": solution.metadata.get("baseline"),
+            "stretched": solution.metadata.get("stretched", 1.0),
             "mu": solution.mu,
             **_summary(solution.audit, solution.duration),
             "solve_s": solution.stats.solve_time,

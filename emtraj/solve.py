@@ -428,6 +428,7 @@ class Planner(OnProblem):
         hull_after: int | None = HULL_AFTER_TIGHTENINGS,
         extra_points: Sequence[float] = (),
         settle: float | None = None,
+        stretch: float = 0.0,
     ) -> FamilyRun:
         """The best audited plan of one spline family, from the starting guesses, with the NLP
         and solver run it came from.
@@ -490,6 +491,10 @@ class Planner(OnProblem):
                 tolerance over 10 iterations at a feasible iterate (status ``Value_Settled``,
                 :class:`~emtraj.transcription.deadline.Settled`; its plan is audited like a
                 converged one); None: IPOPT's own tests only.
+            stretch: When the repairs end (``max_refinements`` or ``deadline``) with no run
+                passing the audit, the best two runs are slowed down in time, by the least
+                factor in (1, 1 + ``stretch``] under which one passes (:func:`stretched`;
+                0: never). The plan's ``metadata["stretched"]`` holds the factor.
 
         Raises:
             InfeasibleTrajectoryError: No run converged, or none passed the audit after the
@@ -521,6 +526,7 @@ class Planner(OnProblem):
         statuses = [r.status for r in results]
         solve_time = sum(r.solve_time for r in results)
         refinements = 0
+        factor = 1.0  # the time stretch of the plan (stretched)
         backoff: dict[tuple[str, int], float] = {}
         best_audit: Audit | None = None
         solved_on = problem  # the NLP the runs in ``results`` solved
@@ -567,6 +573,13 @@ class Planner(OnProblem):
             audit = best_audit = audited[0][0]
             late = deadline is not None and time.perf_counter() >= deadline
             if refinements >= max_refinements or late:
+                rescued = self._stretched(problem, task, [a[3] for a in audited[:2]], motors,
+                                          stretch)
+                if rescued is not None:
+                    audit, waypoints, result, factor = rescued
+                    report("refine", f"{spline.segments} segments: the repairs ended; the plan "
+                           f"slowed down by {100 * (factor - 1):.2f} % passes the audit")
+                    break
                 worst = audit.violations[0]
                 raise InfeasibleTrajectoryError(
                     f"the best plan exceeds the {worst.constraint} limit (eq. {worst.equation}) "
@@ -660,7 +673,8 @@ class Planner(OnProblem):
             knot_fractions=problem.spline.knot_fractions.copy(),
             waypoints=waypoints, duration=result.duration, cost=audit.cost, mu=task.mu,
             motors=motors, audit=audit, stats=stats, energy=audit.energy,
-            metadata={"optimiser_cost": result.cost, "start_index": result.start_index},
+            metadata={"optimiser_cost": result.cost, "start_index": result.start_index}
+            | ({"stretched": factor} if factor > 1.0 else {}),
             constraints=self.constraints, binding=_binding(problem, result, task, motors),
             family=spline if spline.kind not in SPLINE_KINDS else None,
         )
@@ -706,6 +720,26 @@ class Planner(OnProblem):
         audit = audit_trajectory(self.robot, kinematics, motors, self.constraints, mu=task.mu,
                                  friction=self.audit_friction)
         return audit, waypoints, kinematics
+
+    def _stretched(
+        self, problem: SplineTranscription, task: Task, results: Sequence[RawResult],
+        motors: MotorParameters, stretch: float,
+    ) -> tuple[Audit, np.ndarray, RawResult, float] | None:
+        """The first of ``results`` that passes the audit when slowed down by a factor in
+        (1, 1 + ``stretch``], at the least such factor found (:func:`stretched`): its audit,
+        waypoints, run (with the stretched T_f) and factor; None if none passes.
+        """
+        if not stretch > 0.0:
+            return None
+        for result in results:
+            def audit_at(duration: float, result: RawResult = result) -> Audit:
+                return self._audit(problem, task, _with_duration(result, duration), motors)[0]
+            found = stretched(audit_at, result.duration, stretch)
+            if found is not None:
+                run = _with_duration(result, found)
+                audit, waypoints, _ = self._audit(problem, task, run, motors)
+                return audit, waypoints, run, found / result.duration
+        return None
 
     def starting_guess(
         self, spline: Spline | SplineTranscription, task: Task, motors: MotorParameters,
@@ -753,6 +787,42 @@ REFINE_AFTER = 3
 
 #: Offsets in normalised time of the grid points added around a limit exceeded between points.
 REFINEMENT_OFFSETS = (-0.01, -0.004, -0.0015, 0.0, 0.0015, 0.004, 0.01)
+
+
+#: The relative width [-] to which :func:`stretched` brackets the least stretch that passes.
+STRETCH_RTOL = 1e-4
+
+
+def stretched(audit_at: Any, duration: float, stretch: float, rtol: float = STRETCH_RTOL
+              ) -> float | None:
+    """The least T_f [s] in (``duration``, ``duration`` (1 + ``stretch``)] found by
+    bisection (to ``rtol`` of ``duration``) at which ``audit_at(T_f)`` passes, or None when it
+    fails at the longest.
+
+    A rest-to-rest plan slowed down in time, q(t / s) for s > 1, keeps its path and its
+    boundary conditions (eq. 13): its speeds scale by 1/s, its accelerations by 1/s² and its
+    jerk by 1/s³, so the inertial part of each current (eq. 5), the back-EMF and L dI/dt of
+    each voltage (eq. 3) and the current rate fall; the gravity and friction parts do not, so a
+    limit set by them is not repaired, and the audit decides. Feasibility need not be monotone
+    in s: the bisection keeps a passing upper end, so the T_f returned passes.
+    """
+    high = duration * (1.0 + stretch)
+    if not audit_at(high).feasible:
+        return None
+    low = duration
+    while high - low > rtol * duration:
+        middle = 0.5 * (low + high)
+        if audit_at(middle).feasible:
+            high = middle
+        else:
+            low = middle
+    return high
+
+
+def _with_duration(result: RawResult, duration: float) -> RawResult:
+    """A solver run with its T_f [s] replaced (the first entry of its decision vector too)."""
+    x = None if result.x is None else np.concatenate(([duration], result.x[1:]))
+    return dataclasses.replace(result, duration=duration, x=x)
 
 
 def _points_near_violations(

@@ -20,17 +20,19 @@ import emtraj
 from emtraj import adaptive
 from emtraj.adaptive import SECOND_STAGE_SHARE, SECOND_STAGE_TOLERANCE, AdaptiveOptions
 from emtraj.bspline import BSplineFamily
-from emtraj.cli import main
+from emtraj.cli import _family_text, main
 from emtraj.export import load_solution, write_json
 from emtraj.robot import load_robot
 from emtraj.solve import (
     ADAPTIVE_STARTS,
     DEFAULT_STARTS,
+    STRETCH_RTOL,
     Planner,
     _peak_points,
     _warm_duals,
     default_spline,
     planner_for,
+    stretched,
 )
 from emtraj.splines import make_spline
 from emtraj.transcription.carry import carried_multipliers, carried_row_scale
@@ -400,6 +402,54 @@ def test_a_minimum_time_repair_pins_the_peaks_as_grid_points(scara, monkeypatch)
     slow = planner.solve_family(energy, family, 4, [guess], tightening="local",
                                 lazy_means=True, warm=True)
     assert slow.solution.stats.refinements >= 1 and not slow.problem.extra_points
+
+
+def test_the_least_stretch_is_found_by_bisection():
+    """A closed form: the audit passes from T* on; the T_f returned passes and is within the
+    tolerance above T*; none when even the longest fails."""
+    class Passes:
+        def __init__(self, feasible):
+            self.feasible = feasible
+
+    calls: list[float] = []
+
+    def audit_at(duration):
+        calls.append(duration)
+        return Passes(duration >= 1.0123)
+
+    found = stretched(audit_at, 1.0, 0.03)
+    assert found is not None and 1.0123 <= found <= 1.0123 + STRETCH_RTOL
+    assert len(calls) <= 2 + math.ceil(math.log2(0.03 / STRETCH_RTOL))
+    assert stretched(audit_at, 1.0, 0.01) is None
+
+
+def test_a_plan_whose_repairs_ended_may_pass_slowed_down(scara):
+    """Minimum time on 6 B-spline spans of 4 grid intervals each, with no repair allowed: the
+    current peaks between the grid points, so no plan passes; with ``stretch`` the same run
+    slowed down by the least factor found passes the same dense audit as any plan, on the same
+    control points, and says so."""
+    planner = planner_for(scara)
+    motors = planner.ocp.motors(None)
+    task = planner.check_task(*SCARA_TASK3, 1.0, motors)
+    family = BSplineFamily.uniform(6)
+    guess = planner.starting_guess(family, task, motors, DEFAULT_STARTS[0], 0)
+    kwargs = {"tightening": "local", "lazy_means": True, "max_refinements": 0}
+    with pytest.raises(emtraj.InfeasibleTrajectoryError, match="after 0 grid refinements"):
+        planner.solve_family(task, family, 4, [guess], **kwargs)
+    run = planner.solve_family(task, family, 4, [guess], stretch=0.2, **kwargs)
+    plan = run.solution
+    factor = plan.metadata["stretched"]
+    assert 1.0 < factor <= 1.2
+    assert plan.feasible and plan.audit == emtraj.audit_trajectory(plan.robot, plan)
+    assert math.isclose(plan.duration, run.result.duration) and run.result.x[0] == plan.duration
+    unstretched = run.problem.solve(task, *guess)
+    assert math.isclose(plan.duration, unstretched.duration * factor, rel_tol=1e-9)
+    assert np.array_equal(plan.waypoints[1:-1], unstretched.free_points)
+    # a little less stretch fails the audit (the bisection's lower end)
+    slower = dataclasses.replace(plan, duration=plan.duration - 2 * STRETCH_RTOL
+                                 * unstretched.duration)
+    assert not emtraj.audit_trajectory(plan.robot, slower).feasible
+    assert f"slowed down by {100 * (factor - 1):.2f} %" in _family_text(plan)
 
 
 def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara, monkeypatch):
