@@ -161,7 +161,7 @@ SECOND_STAGE_SHARE = 0.15
 
 #: When a level's repairs end (its refinements or the time budget) with no plan passing the
 #: audit, its best run slowed down in time by at most this fraction [-] may pass instead
-#: (:func:`emtraj.solve.stretched`); the second stage's by at most its tolerance.
+#: (:func:`emtraj.solve.stretched`); the second stage's too, T_f within its bound.
 LEVEL_STRETCH = 0.03
 
 #: The least wall time [s] a second stage is given when the levels ran past their share.
@@ -740,7 +740,7 @@ def _second_stage(
             energy_task, family, first_run.problem.intervals_per_segment,
             [(first.duration, first.waypoints[1:-1])], duration_bounds=bounds,
             solver_options=solver_options, warm=True, deadline=deadline, unfinished=True,
-            **(common | warm | {"stretch": bounds[1] / first.duration - 1.0}),
+            **(common | warm),
         ).solution
     except InfeasibleTrajectoryError as exc:
         return first, {"applied": False, "reason": str(exc), "tolerance":

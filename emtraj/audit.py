@@ -28,11 +28,12 @@ from .constraints import DEFAULT_CONSTRAINTS, Constraint, Samples
 from .constraints.base import FEASIBILITY_TOLERANCE
 from .errors import TaskError
 from .friction import EXACT, REST_TOLERANCE, FrictionModel
-from .grids import trapezoid_weights
+from .grids import audit_grid, trapezoid_weights
 from .motors import MotorParameters
 from .ocp import electrical_energy, objective
 from .robot import Robot
 from .signals import Signals, evaluate_signals
+from .splines import Spline
 
 #: Uniform audit points of a trajectory that names no audit times of its own.
 AUDIT_POINTS = 2001
@@ -182,6 +183,17 @@ def sampled_kinematics(trajectory: Any, times: Any = None, points: int = AUDIT_P
                 "expected one row per time and one column per joint"
             )
     return t, kinematics
+
+
+def spline_kinematics(spline: Spline, waypoints: np.ndarray, duration: float,
+                      optimiser_points: int) -> dict[str, np.ndarray]:
+    """The samples ``t`` [s], q, q̇, q̈ and q⃛ of a spline plan (control points
+    ``waypoints``, T_f ``duration`` [s]) on its dense audit grid (:func:`~emtraj.grids.audit_grid`
+    of an optimiser grid of ``optimiser_points``), as :func:`audit_trajectory` takes them.
+    """
+    t = audit_grid(spline, waypoints, optimiser_points) * duration
+    return {"t": t} | {name: spline.evaluate(waypoints, duration, t, k)
+                       for k, name in enumerate(KINEMATICS)}
 
 
 def _defaults(

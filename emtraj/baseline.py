@@ -27,12 +27,11 @@ import numpy as np
 import pinocchio as pin
 
 from . import dynamics
-from .audit import audit_trajectory
+from .audit import audit_trajectory, spline_kinematics
 from .bspline import BSplineFamily
 from .constraints import Constraint
 from .errors import TaskError
 from .friction import FrictionModel
-from .grids import audit_grid
 from .motors import MotorParameters, reflected_inertia
 from .robot import Robot
 from .trajectory import Solution, SolverStats
@@ -274,9 +273,7 @@ def constant_limit_solution(
     family, waypoints = as_bspline(profile)
     duration = profile.duration
     points = family.segments * max(points_per_span, -(-min_points // family.segments)) + 1
-    t = audit_grid(family, waypoints, points) * duration
-    kinematics = {"t": t} | {name: family.evaluate(waypoints, duration, t, k)
-                             for k, name in enumerate(("q", "qd", "qdd", "qddd"))}
+    kinematics = spline_kinematics(family, waypoints, duration, points)
     audit = audit_trajectory(robot, kinematics, motors, constraints, mu=mu, friction=friction)
     stats = SolverStats(solver=solver, status=BASELINE_STATUS, iterations=0, solve_time=0.0,
                         build_time=0.0, starts=0, grid_points=points)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import weakref
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,13 +27,19 @@ from .adaptive import (
     AdaptiveOptions,
     plan_adaptive,
 )
-from .audit import Audit, audit_trajectory, constraint_ratios, trajectory_samples
+from .audit import (
+    Audit,
+    audit_trajectory,
+    constraint_ratios,
+    spline_kinematics,
+    trajectory_samples,
+)
 from .binding import BindingSpan, binding_spans
 from .budget import check_nlp, memory_limit, nlp_bytes
 from .constraints import DEFAULT_CONSTRAINTS, Constraint, MotorSpeed
 from .errors import InfeasibleTrajectoryError, SolverOptionError, TaskError
 from .friction import EXACT, FrictionModel
-from .grids import audit_grid, default_intervals
+from .grids import default_intervals
 from .motors import MotorParameters
 from .ocp import (
     DURATION_BOUNDS,
@@ -493,8 +499,9 @@ class Planner(OnProblem):
                 converged one); None: IPOPT's own tests only.
             stretch: When the repairs end (``max_refinements`` or ``deadline``) with no run
                 passing the audit, the best two runs are slowed down in time, by the least
-                factor in (1, 1 + ``stretch``] under which one passes (:func:`stretched`;
-                0: never). The plan's ``metadata["stretched"]`` holds the factor.
+                factor in (1, 1 + ``stretch``] under which one passes, T_f within its bounds
+                (:func:`stretched`; 0: never). The plan's ``metadata["stretched"]`` holds the
+                factor.
 
         Raises:
             InfeasibleTrajectoryError: No run converged, or none passed the audit after the
@@ -574,7 +581,7 @@ class Planner(OnProblem):
             late = deadline is not None and time.perf_counter() >= deadline
             if refinements >= max_refinements or late:
                 rescued = self._stretched(problem, task, [a[3] for a in audited[:2]], motors,
-                                          stretch)
+                                          stretch, (duration_bounds or problem.duration_bounds)[1])
                 if rescued is not None:
                     audit, waypoints, result, factor = rescued
                     report("refine", f"{spline.segments} segments: the repairs ended; the plan "
@@ -711,30 +718,29 @@ class Planner(OnProblem):
         motors: MotorParameters,
     ) -> tuple[Audit, np.ndarray, dict[str, np.ndarray]]:
         waypoints = _waypoints(task, result.free_points, self.robot)
-        spline, duration = problem.spline, result.duration
-        t = audit_grid(spline, waypoints, problem.n_points) * duration
-        kinematics = {"t": t} | {
-            name: spline.evaluate(waypoints, duration, t, k)
-            for k, name in enumerate(("q", "qd", "qdd", "qddd"))
-        }
+        kinematics = spline_kinematics(problem.spline, waypoints, result.duration,
+                                       problem.n_points)
         audit = audit_trajectory(self.robot, kinematics, motors, self.constraints, mu=task.mu,
                                  friction=self.audit_friction)
         return audit, waypoints, kinematics
 
     def _stretched(
         self, problem: SplineTranscription, task: Task, results: Sequence[RawResult],
-        motors: MotorParameters, stretch: float,
+        motors: MotorParameters, stretch: float, longest: float,
     ) -> tuple[Audit, np.ndarray, RawResult, float] | None:
         """The first of ``results`` that passes the audit when slowed down by a factor in
-        (1, 1 + ``stretch``], at the least such factor found (:func:`stretched`): its audit,
-        waypoints, run (with the stretched T_f) and factor; None if none passes.
+        (1, 1 + ``stretch``], with T_f at most ``longest`` [s] (the solve's upper bound), at
+        the least such factor found (:func:`stretched`): its audit, waypoints, run (with the
+        stretched T_f) and factor; None if none passes.
         """
-        if not stretch > 0.0:
-            return None
         for result in results:
+            most = min(stretch, longest / result.duration - 1.0)
+            if not most > 0.0:
+                continue
+
             def audit_at(duration: float, result: RawResult = result) -> Audit:
                 return self._audit(problem, task, _with_duration(result, duration), motors)[0]
-            found = stretched(audit_at, result.duration, stretch)
+            found = stretched(audit_at, result.duration, most)
             if found is not None:
                 run = _with_duration(result, found)
                 audit, waypoints, _ = self._audit(problem, task, run, motors)
@@ -793,8 +799,8 @@ REFINEMENT_OFFSETS = (-0.01, -0.004, -0.0015, 0.0, 0.0015, 0.004, 0.01)
 STRETCH_RTOL = 1e-4
 
 
-def stretched(audit_at: Any, duration: float, stretch: float, rtol: float = STRETCH_RTOL
-              ) -> float | None:
+def stretched(audit_at: Callable[[float], Audit], duration: float, stretch: float,
+              rtol: float = STRETCH_RTOL) -> float | None:
     """The least T_f [s] in (``duration``, ``duration`` (1 + ``stretch``)] found by
     bisection (to ``rtol`` of ``duration``) at which ``audit_at(T_f)`` passes, or None when it
     fails at the longest.

@@ -427,7 +427,7 @@ def test_a_plan_whose_repairs_ended_may_pass_slowed_down(scara):
     """Minimum time on 6 B-spline spans of 4 grid intervals each, with no repair allowed: the
     current peaks between the grid points, so no plan passes; with ``stretch`` the same run
     slowed down by the least factor found passes the same dense audit as any plan, on the same
-    control points, and says so."""
+    control points, and says so; never past the solve's bound on T_f."""
     planner = planner_for(scara)
     motors = planner.ocp.motors(None)
     task = planner.check_task(*SCARA_TASK3, 1.0, motors)
@@ -450,6 +450,11 @@ def test_a_plan_whose_repairs_ended_may_pass_slowed_down(scara):
                                  * unstretched.duration)
     assert not emtraj.audit_trajectory(plan.robot, slower).feasible
     assert f"slowed down by {100 * (factor - 1):.2f} %" in _family_text(plan)
+    # nor past the solve's upper bound on T_f
+    bounds = (run.problem.duration_bounds[0], unstretched.duration * (1 + (factor - 1) / 2))
+    with pytest.raises(emtraj.InfeasibleTrajectoryError, match="after 0 grid refinements"):
+        planner.solve_family(task, family, 4, [guess], stretch=0.2, duration_bounds=bounds,
+                             **kwargs)
 
 
 def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara, monkeypatch):
