@@ -49,8 +49,10 @@ the audit offers its best run slowed down in time instead, by the least factor u
 :data:`LEVEL_STRETCH` under which it passes (:func:`emtraj.solve.stretched`, a bisection of cheap
 audits: 15 in 1.0 s on a 12-span Panda plan; ``metadata["stretched"]``): on a torque-bound move
 whose finest level the budget cuts 0.5–1 % over a current limit, that level's plan then beats
-the coarser level's by the spans it gained (Panda fold lift: the 12-span level's 0.3142 s of the
-6-span level stood when its last repair was cut). The limits over the whole move (the RMS
+the coarser level's by the spans it gained (Panda fold lift: the 6-span level's 0.3142 s stood when the
+12-span level's last repair was cut). Where the repairs ran out before the budget, such a level
+still counts as failed (the unseeded level or the denser grid runs next) and its slowed plan
+competes only at the end. The limits over the whole move (the RMS
 current) join the NLP only when the audit finds them near their bound (``lazy_means``; once
 in, they stay for the finer levels). A motor speed exceeded between grid points is repaired by
 bounding that joint's speed on the control points of p'(τ) over the spans that hold the excess
@@ -318,7 +320,9 @@ class RefinementLevel:
     build_time: float
     """NLP and solver build time [s] of the level."""
     failure: str = ""
-    """Why no plan of the level passed the audit (empty when one did)."""
+    """Why no plan of the level passed the audit (empty when one did), or that its plan passed
+    only slowed down (:attr:`feasible`: its plan is a candidate, but the level counts as
+    failed while the budget lasts)."""
     speed_hull: tuple[str, ...] = ()
     """The joints whose motor-speed limit the level's NLP held on p'(τ)'s control points
     somewhere (:mod:`emtraj.transcription.hull`)."""
@@ -381,6 +385,7 @@ def plan_adaptive(
     density = 1  # grid intervals per span, times _intervals' (DENSER_GRID after a failure)
     unseeded = None  # the level refined from level 0, while a level seeded from the peer runs
     seeded_from_peer = False  # whether level 1 started from the constant-limit profile
+    slowed: tuple[FamilyRun, Mapping[str, Any] | None] | None = None  # a failed level's stretch
     for level in range(options.max_levels + 1):
         report("level", f"adaptive refinement, level {level}: {_label(family)}, "
                f"{family.segments} segments")
@@ -393,6 +398,7 @@ def plan_adaptive(
         elif task.mu == 1.0:
             level_common = common | {"settle": INITIAL_SETTLE_RTOL}
         intervals = _intervals(family, options, task.mu, density)
+        failure = ""
         try:
             run = _solve_level(
                 planner, task, family, intervals, guesses,
@@ -404,8 +410,27 @@ def plan_adaptive(
         except InfeasibleTrajectoryError as exc:
             if best is None:
                 raise
+            failure = str(exc)
             levels.append(RefinementLevel(family.segments, math.inf, math.nan, False, 0.0, 0.0,
-                                          str(exc), intervals=intervals))
+                                          failure, intervals=intervals))
+        else:
+            factor = run.solution.metadata.get("stretched")
+            if factor is not None and best is not None and (
+                    unseeded is not None or density == 1) and not _spent(levels_budget, started):
+                # its repairs ran out before the budget did: the level counts as failed (the
+                # unseeded level or the denser grid runs next, from the best so far), its plan
+                # slowed down is a candidate at the end
+                failure = (f"passed the audit only slowed down by {100 * (factor - 1):.2f} % "
+                           "(its repairs ran out)")
+                outcome = run.solution
+                levels.append(RefinementLevel(
+                    family.segments, outcome.cost, outcome.duration, True,
+                    outcome.stats.solve_time, outcome.stats.build_time, failure,
+                    intervals=intervals))
+                if slowed is None or outcome.cost < slowed[0].solution.cost:
+                    slowed = (run, level_options)
+        if failure:
+            assert best is not None  # level 0 without a plan raised; a slowed one is a plan
             if _spent(levels_budget, started):
                 stopped_by = "time_budget"
                 break
@@ -482,6 +507,8 @@ def plan_adaptive(
                            _intervals(refined, options, task.mu, density))
         family = refined
     assert best is not None
+    if slowed is not None and slowed[0].solution.cost < best.solution.cost:
+        best, best_options = slowed
     metadata: dict[str, Any] = {
         "levels": [dataclasses.asdict(level) for level in levels],
         "tolerance": options.tolerance,

@@ -485,6 +485,36 @@ def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara, 
     assert plan.feasible and plan.cost == levels[2]["cost"]
 
 
+def test_a_level_that_passes_only_slowed_down_is_retried_and_stays_a_candidate(
+        scara, monkeypatch):
+    """A refined level whose plan passed the audit only slowed down (its repairs ran out)
+    while the budget lasts counts as failed: the same family runs again on the denser grid,
+    from the best plan before it; its slowed plan still competes at the end (here made the
+    cheapest, so it is the plan)."""
+    calls: list[tuple[int, int]] = []
+    original = adaptive._solve_level
+
+    def slowed(planner, task, family, intervals, guesses, *, first, **options):
+        calls.append((family.segments, intervals))
+        run = original(planner, task, family, intervals, guesses, first=first, **options)
+        if len(calls) == 2:
+            solution = dataclasses.replace(
+                run.solution, cost=0.5 * run.solution.cost,
+                metadata=run.solution.metadata | {"stretched": 1.01})
+            run = dataclasses.replace(run, solution=solution)
+        return run
+
+    monkeypatch.setattr(adaptive, "_solve_level", slowed)
+    plan = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=48)
+    (s1, i1), (s2, i2) = calls[1], calls[2]
+    assert s1 == s2 and i2 == adaptive._intervals(
+        BSplineFamily.uniform(s2), AdaptiveOptions(), 0.6, adaptive.DENSER_GRID) > i1
+    levels = plan.metadata["levels"]
+    assert levels[1]["feasible"] and "slowed down by 1.00 %" in levels[1]["failure"]
+    assert plan.metadata["stretched"] == 1.01 and plan.cost == levels[1]["cost"]
+    assert all(plan.cost < lv["cost"] for i, lv in enumerate(levels) if i != 1)
+
+
 def test_a_level_cut_short_does_not_end_the_refinement_by_its_tolerance(scara, monkeypatch):
     """With a 50 % tolerance level 1 ends the refinement ("tolerance"); when its run is marked
     cut short (its cap or the budget ended it), its small gain proves nothing and level 2 is
