@@ -49,13 +49,13 @@ the audit offers its best run slowed down in time instead, by the least factor u
 :data:`LEVEL_STRETCH` under which it passes (:func:`emtraj.solve.stretched`, a bisection of cheap
 audits: 15 in 1.0 s on a 12-span Panda plan; ``metadata["stretched"]``): on a torque-bound move
 whose finest level the budget cuts 0.5–1 % over a current limit, that level's plan then beats
-the coarser level's by the spans it gained (Panda fold lift: the 6-span level's 0.3142 s stood when the
-12-span level's last repair was cut). Where the repairs ran out before the budget, such a level
-still counts as failed (the unseeded level or the denser grid runs next) and its slowed plan
-competes only at the end. The limits over the whole move (the RMS
-current) join the NLP only when the audit finds them near their bound (``lazy_means``; once
-in, they stay for the finer levels). A motor speed exceeded between grid points is repaired by
-bounding that joint's speed on the control points of p'(τ) over the spans that hold the excess
+the coarser level's by the spans it gained (Panda fold lift: the 6-span level's 0.3142 s stood
+when the 12-span level's last repair was cut). Where the repairs ran out before the budget, such
+a level still counts as failed (the unseeded level or the denser grid runs next) and its slowed
+plan competes only at the end. The limits over the whole move (the RMS current) join the NLP
+only when the audit finds them near their bound (``lazy_means``; once in, they stay for the finer
+levels). A motor speed exceeded between grid points is repaired by bounding that joint's speed
+on the control points of p'(τ) over the spans that hold the excess
 (:mod:`emtraj.transcription.hull`, exact between grid points; it too stays for the finer
 levels): on a speed-bound move the spline then cruises at the limit instead of under a
 tightened grid.
