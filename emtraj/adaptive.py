@@ -44,15 +44,16 @@ point of the same family, :meth:`emtraj.solve.Planner.solve_family`), each re-so
 from the last run's primal and dual point (``warm=True``) and allowed to settle a little above
 its start (its value must rise; at most :data:`~emtraj.transcription.deadline.REPAIR_RISE`); a
 refined level left without an audited plan is solved once more on :data:`DENSER_GRID` times its
-grid. A level whose repairs end (its refinements, or the time budget) with no plan that passes
-the audit offers its best run slowed down in time instead, by the least factor up to
-:data:`LEVEL_STRETCH` under which it passes (:func:`emtraj.solve.stretched`, a bisection of cheap
-audits: 15 in 1.0 s on a 12-span Panda plan; ``metadata["stretched"]``): on a torque-bound move
-whose finest level the budget cuts 0.5–1 % over a current limit, that level's plan then beats
-the coarser level's by the spans it gained (Panda fold lift: the 6-span level's 0.3142 s stood
-when the 12-span level's last repair was cut). Where the repairs ran out before the budget, such
-a level still counts as failed (the unseeded level or the denser grid runs next) and its slowed
-plan competes only at the end. The limits over the whole move (the RMS current) join the NLP
+grid. A refined level whose repairs end (its refinements, or the time budget) with no plan
+that passes the audit offers its best run slowed down in time instead, by a factor up to
+:data:`LEVEL_STRETCH` under which it passes (:func:`emtraj.solve.stretched`, a bisection of
+audits, ~70 ms each on a 12-span Panda plan, at most ~12; ``metadata["stretched"]``): on a
+torque-bound move whose finest level the budget cuts 0.5–1 % over a current limit, that level's
+plan then beats the coarser level's by the spans it gained (Panda fold lift: the 6-span level's
+0.3142 s stood when the 12-span level's last repair was cut). Where the repairs ran out before
+the budget and a retry remains (the unseeded level, or the denser grid), the level counts as
+failed, the retry runs, and the slowed plan competes only at the end; else it is the level's
+plan. The limits over the whole move (the RMS current) join the NLP
 only when the audit finds them near their bound (``lazy_means``; once in, they stay for the finer
 levels). A motor speed exceeded between grid points is repaired by bounding that joint's speed
 on the control points of p'(τ) over the spans that hold the excess
@@ -161,9 +162,10 @@ MIN_SOLVE_SECONDS = 1.0
 #: beyond it: 70 s for a 60 s budget on the UR5 and Panda moves).
 SECOND_STAGE_SHARE = 0.15
 
-#: When a level's repairs end (its refinements or the time budget) with no plan passing the
-#: audit, its best run slowed down in time by at most this fraction [-] may pass instead
-#: (:func:`emtraj.solve.stretched`); the second stage's too, T_f within its bound.
+#: When a refined level's repairs end (its refinements or the time budget) with no plan passing
+#: the audit, its best run slowed down in time by at most this fraction [-] may pass instead
+#: (:func:`emtraj.solve.stretched`; not level 0, which tries its other starting guesses, nor
+#: the second stage, which keeps its plan otherwise).
 LEVEL_STRETCH = 0.03
 
 #: The least wall time [s] a second stage is given when the levels ran past their share.
@@ -328,6 +330,9 @@ class RefinementLevel:
     somewhere (:mod:`emtraj.transcription.hull`)."""
     intervals: int = 0
     """Grid intervals per span of the level's NLP."""
+    stretched: float = 1.0
+    """The factor its plan was slowed down by to pass the audit (:data:`LEVEL_STRETCH`; 1:
+    not)."""
 
 
 def plan_adaptive(
@@ -351,7 +356,9 @@ def plan_adaptive(
     ``"max_segments"``, ``"time_budget"``, ``"levels"``, ``"no_split"``, ``"no_gain"``:
     :data:`WORSE_LEVELS` + 1 levels in a row were worse than the best, or
     ``"infeasible_level"``: a refined level passed no audit, also on :data:`DENSER_GRID` times
-    its grid), and at μ = 1 ``"second_stage"`` and ``"baseline"`` (:func:`_baseline_summary`;
+    its grid), ``"stretched"`` when the best level's plan passed the audit only slowed down
+    (the factor, :data:`LEVEL_STRETCH`; after a second stage, that of its first stage), and at
+    μ = 1 ``"second_stage"`` and ``"baseline"`` (:func:`_baseline_summary`;
     when ``"used"``, the plan is that profile, with ``stats.status``
     :data:`~emtraj.baseline.BASELINE_STATUS`).
 
@@ -374,7 +381,7 @@ def plan_adaptive(
         task.mu == 1.0 and options.baseline) else (None, np.zeros(0))
     common: dict[str, Any] = {"solver": solver, "motors": motors, "derivatives": derivatives,
                               "max_refinements": max_refinements, "tightening": "local",
-                              "lazy_means": True, "stretch": LEVEL_STRETCH}
+                              "lazy_means": True}
     levels: list[RefinementLevel] = []
     best: FamilyRun | None = None
     best_options = solver_options
@@ -394,7 +401,7 @@ def plan_adaptive(
             level_options = _refined_options(solver, solver_options, levels_budget, started)
             level_common = common | {"max_refinements": min(max_refinements,
                                                             REFINED_MAX_REFINEMENTS),
-                                     "settle": LEVEL_SETTLE_RTOL}
+                                     "settle": LEVEL_SETTLE_RTOL, "stretch": LEVEL_STRETCH}
         elif task.mu == 1.0:
             level_common = common | {"settle": INITIAL_SETTLE_RTOL}
         intervals = _intervals(family, options, task.mu, density)
@@ -426,7 +433,7 @@ def plan_adaptive(
                 levels.append(RefinementLevel(
                     family.segments, outcome.cost, outcome.duration, True,
                     outcome.stats.solve_time, outcome.stats.build_time, failure,
-                    intervals=intervals))
+                    intervals=intervals, stretched=factor))
                 if slowed is None or outcome.cost < slowed[0].solution.cost:
                     slowed = (run, level_options)
         if failure:
@@ -465,7 +472,7 @@ def plan_adaptive(
             family.segments, outcome.cost, outcome.duration, True,
             outcome.stats.solve_time, outcome.stats.build_time,
             speed_hull=tuple(planner.robot.joint_names[j] for j in run.speed_hull.joints),
-            intervals=intervals,
+            intervals=intervals, stretched=outcome.metadata.get("stretched", 1.0),
         ))
         previous = best
         if best is None or outcome.cost < best.solution.cost:
@@ -547,6 +554,9 @@ def plan_adaptive(
         solution, second = _second_stage(planner, task, best, common, best_options, deadline,
                                          ceiling)
         metadata["second_stage"] = second
+        if "stretched" in best.solution.metadata:
+            # the plan stays within the tolerance of a first stage that was slowed down
+            metadata["stretched"] = best.solution.metadata["stretched"]
         solve_time += second.get("solve_time", 0.0)
         build_time += second.get("build_time", 0.0)
     stats = dataclasses.replace(

@@ -498,10 +498,11 @@ class Planner(OnProblem):
                 :class:`~emtraj.transcription.deadline.Settled`; its plan is audited like a
                 converged one); None: IPOPT's own tests only.
             stretch: When the repairs end (``max_refinements`` or ``deadline``) with no run
-                passing the audit, the best two runs are slowed down in time, by the least
-                factor in (1, 1 + ``stretch``] under which one passes, T_f within its bounds
-                (:func:`stretched`; 0: never). The plan's ``metadata["stretched"]`` holds the
-                factor.
+                passing the audit, the best two runs (in the order of their audited cost) are
+                slowed down in time, the first that passes at a factor in (1, 1 + ``stretch``]
+                (T_f within its bounds; :func:`stretched`, up to ~12 audits after the deadline)
+                is the plan; 0: never. Its ``metadata["stretched"]`` holds the factor, and its
+                ``binding`` is empty (no limit the solver held is on its bound).
 
         Raises:
             InfeasibleTrajectoryError: No run converged, or none passed the audit after the
@@ -682,7 +683,9 @@ class Planner(OnProblem):
             motors=motors, audit=audit, stats=stats, energy=audit.energy,
             metadata={"optimiser_cost": result.cost, "start_index": result.start_index}
             | ({"stretched": factor} if factor > 1.0 else {}),
-            constraints=self.constraints, binding=_binding(problem, result, task, motors),
+            # a plan slowed down has every limit the solver held inside its bound
+            constraints=self.constraints,
+            binding=_binding(problem, result, task, motors) if factor == 1.0 else (),
             family=spline if spline.kind not in SPLINE_KINDS else None,
         )
         return FamilyRun(solution, problem, result, row_scale, means, hull)
@@ -728,10 +731,10 @@ class Planner(OnProblem):
         self, problem: SplineTranscription, task: Task, results: Sequence[RawResult],
         motors: MotorParameters, stretch: float, longest: float,
     ) -> tuple[Audit, np.ndarray, RawResult, float] | None:
-        """The first of ``results`` that passes the audit when slowed down by a factor in
-        (1, 1 + ``stretch``], with T_f at most ``longest`` [s] (the solve's upper bound), at
-        the least such factor found (:func:`stretched`): its audit, waypoints, run (with the
-        stretched T_f) and factor; None if none passes.
+        """The first of ``results`` (the best runs by audited cost, in that order) that passes
+        the audit when slowed down by a factor in (1, 1 + ``stretch``], with T_f at most
+        ``longest`` [s] (the solve's upper bound), at the factor :func:`stretched` finds: its
+        audit, waypoints, run (with the stretched T_f) and factor; None if none passes.
         """
         for result in results:
             most = min(stretch, longest / result.duration - 1.0)
@@ -742,9 +745,10 @@ class Planner(OnProblem):
                 return self._audit(problem, task, _with_duration(result, duration), motors)[0]
             found = stretched(audit_at, result.duration, most)
             if found is not None:
-                run = _with_duration(result, found)
-                audit, waypoints, _ = self._audit(problem, task, run, motors)
-                return audit, waypoints, run, found / result.duration
+                duration, audit = found
+                waypoints = _waypoints(task, result.free_points, self.robot)
+                return (audit, waypoints, _with_duration(result, duration),
+                        duration / result.duration)
         return None
 
     def starting_guess(
@@ -800,29 +804,32 @@ STRETCH_RTOL = 1e-4
 
 
 def stretched(audit_at: Callable[[float], Audit], duration: float, stretch: float,
-              rtol: float = STRETCH_RTOL) -> float | None:
-    """The least T_f [s] in (``duration``, ``duration`` (1 + ``stretch``)] found by
-    bisection (to ``rtol`` of ``duration``) at which ``audit_at(T_f)`` passes, or None when it
-    fails at the longest.
+              rtol: float = STRETCH_RTOL) -> tuple[float, Audit] | None:
+    """A T_f [s] in (``duration``, ``duration`` (1 + ``stretch``)] at which
+    ``audit_at(T_f)`` passes, within ``rtol`` of ``duration`` above one at which it fails (or
+    of ``duration``), found by bisection, with that audit; None when it fails at the longest.
 
     A rest-to-rest plan slowed down in time, q(t / s) for s > 1, keeps its path and its
     boundary conditions (eq. 13): its speeds scale by 1/s, its accelerations by 1/s² and its
-    jerk by 1/s³, so the inertial part of each current (eq. 5), the back-EMF and L dI/dt of
-    each voltage (eq. 3) and the current rate fall; the gravity and friction parts do not, so a
-    limit set by them is not repaired, and the audit decides. Feasibility need not be monotone
-    in s: the bisection keeps a passing upper end, so the T_f returned passes.
+    jerk by 1/s³, so in each current (eq. 5) the inertial and viscous parts fall while gravity
+    and Coulomb friction stay (where they oppose the inertial part, |I| may even rise), and in
+    each voltage (eq. 3) the back-EMF and L dI/dt fall. The audit decides, and feasibility need
+    not be monotone in s: the bisection keeps a passing upper end, so the T_f returned passes
+    (the least such T_f only where feasibility is monotone).
     """
     high = duration * (1.0 + stretch)
-    if not audit_at(high).feasible:
+    passing = audit_at(high)
+    if not passing.feasible:
         return None
     low = duration
     while high - low > rtol * duration:
         middle = 0.5 * (low + high)
-        if audit_at(middle).feasible:
-            high = middle
+        audit = audit_at(middle)
+        if audit.feasible:
+            high, passing = middle, audit
         else:
             low = middle
-    return high
+    return high, passing
 
 
 def _with_duration(result: RawResult, duration: float) -> RawResult:

@@ -418,8 +418,8 @@ def test_the_least_stretch_is_found_by_bisection():
         return Passes(duration >= 1.0123)
 
     found = stretched(audit_at, 1.0, 0.03)
-    assert found is not None and 1.0123 <= found <= 1.0123 + STRETCH_RTOL
-    assert len(calls) <= 2 + math.ceil(math.log2(0.03 / STRETCH_RTOL))
+    assert found is not None and 1.0123 <= found[0] <= 1.0123 + STRETCH_RTOL
+    assert found[1].feasible and len(calls) <= 2 + math.ceil(math.log2(0.03 / STRETCH_RTOL))
     assert stretched(audit_at, 1.0, 0.01) is None
 
 
@@ -445,16 +445,13 @@ def test_a_plan_whose_repairs_ended_may_pass_slowed_down(scara):
     unstretched = run.problem.solve(task, *guess)
     assert math.isclose(plan.duration, unstretched.duration * factor, rel_tol=1e-9)
     assert np.array_equal(plan.waypoints[1:-1], unstretched.free_points)
-    # a little less stretch fails the audit (the bisection's lower end)
-    slower = dataclasses.replace(plan, duration=plan.duration - 2 * STRETCH_RTOL
-                                 * unstretched.duration)
-    assert not emtraj.audit_trajectory(plan.robot, slower).feasible
+    assert plan.binding == () and not run.solution.audit.violations
     assert f"slowed down by {100 * (factor - 1):.2f} %" in _family_text(plan)
-    # nor past the solve's upper bound on T_f
-    bounds = (run.problem.duration_bounds[0], unstretched.duration * (1 + (factor - 1) / 2))
-    with pytest.raises(emtraj.InfeasibleTrajectoryError, match="after 0 grid refinements"):
-        planner.solve_family(task, family, 4, [guess], stretch=0.2, duration_bounds=bounds,
-                             **kwargs)
+    # the same run, stretched within T_f's upper bound or not at all
+    longest = unstretched.duration * (1 + (factor - 1) / 2)
+    assert planner._stretched(run.problem, task, [unstretched], motors, 0.2, longest) is None
+    again = planner._stretched(run.problem, task, [unstretched], motors, 0.2, math.inf)
+    assert again is not None and again[3] == factor and again[0] == plan.audit
 
 
 def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara, monkeypatch):
@@ -505,7 +502,7 @@ def test_a_level_that_passes_only_slowed_down_is_retried_and_stays_a_candidate(
         return run
 
     monkeypatch.setattr(adaptive, "_solve_level", slowed)
-    plan = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=48)
+    plan = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=48, time_budget=1e9)
     (s1, i1), (s2, i2) = calls[1], calls[2]
     assert s1 == s2 and i2 == adaptive._intervals(
         BSplineFamily.uniform(s2), AdaptiveOptions(), 0.6, adaptive.DENSER_GRID) > i1
@@ -513,6 +510,25 @@ def test_a_level_that_passes_only_slowed_down_is_retried_and_stays_a_candidate(
     assert levels[1]["feasible"] and "slowed down by 1.00 %" in levels[1]["failure"]
     assert plan.metadata["stretched"] == 1.01 and plan.cost == levels[1]["cost"]
     assert all(plan.cost < lv["cost"] for i, lv in enumerate(levels) if i != 1)
+
+
+def test_only_the_refined_levels_may_stretch(scara, monkeypatch):
+    """Level 0 tries its other starting guesses instead, and the second stage keeps the first
+    stage's plan instead: neither is slowed down; every refined level may be, by
+    LEVEL_STRETCH."""
+    stretches: list[tuple[bool, float]] = []  # (second stage, stretch) per solve
+    original = Planner.solve_family
+
+    def spy(self, task, family, intervals, guesses, **options):
+        stretches.append(("duration_bounds" in options, options.get("stretch", 0.0)))
+        return original(self, task, family, intervals, guesses, **options)
+
+    monkeypatch.setattr(Planner, "solve_family", spy)
+    plan = emtraj.plan(scara, *SCARA_TASK3, mu=1.0, max_segments=12, time_budget=1e9)
+    levels = [stretch for second, stretch in stretches if not second]
+    assert len(levels) == len(plan.metadata["levels"]) >= 2
+    assert levels[0] == 0.0 and set(levels[1:]) == {adaptive.LEVEL_STRETCH}
+    assert [stretch for second, stretch in stretches if second] == [0.0]
 
 
 def test_a_level_cut_short_does_not_end_the_refinement_by_its_tolerance(scara, monkeypatch):
