@@ -47,7 +47,8 @@ refined level left without an audited plan is solved once more on :data:`DENSER_
 grid. A refined level whose repairs end (its refinements, or the time budget) with no plan
 that passes the audit offers its best run slowed down in time instead, by a factor up to
 :data:`LEVEL_STRETCH` under which it passes (:func:`emtraj.solve.stretched`, a bisection of
-audits, ~70 ms each on a 12-span Panda plan, at most ~12; ``metadata["stretched"]``): on a
+at most ~12 audits, each ~70 ms on a 12-span Panda plan in a scratch timing;
+``metadata["stretched"]``): on a
 torque-bound move whose finest level the budget cuts 0.5–1 % over a current limit, that level's
 plan then beats the coarser level's by the spans it gained (Panda fold lift: the 6-span level's
 0.3142 s stood when the 12-span level's last repair was cut). Where the repairs ran out before
@@ -429,12 +430,8 @@ def plan_adaptive(
                 # slowed down is a candidate at the end
                 failure = (f"passed the audit only slowed down by {100 * (factor - 1):.2f} % "
                            "(its repairs ran out)")
-                outcome = run.solution
-                levels.append(RefinementLevel(
-                    family.segments, outcome.cost, outcome.duration, True,
-                    outcome.stats.solve_time, outcome.stats.build_time, failure,
-                    intervals=intervals, stretched=factor))
-                if slowed is None or outcome.cost < slowed[0].solution.cost:
+                levels.append(_level(planner, run, intervals, failure))
+                if slowed is None or run.solution.cost < slowed[0].solution.cost:
                     slowed = (run, level_options)
         if failure:
             assert best is not None  # level 0 without a plan raised; a slowed one is a plan
@@ -468,12 +465,7 @@ def plan_adaptive(
         outcome = run.solution
         if level == 0:
             first_starts = outcome.stats.starts
-        levels.append(RefinementLevel(
-            family.segments, outcome.cost, outcome.duration, True,
-            outcome.stats.solve_time, outcome.stats.build_time,
-            speed_hull=tuple(planner.robot.joint_names[j] for j in run.speed_hull.joints),
-            intervals=intervals, stretched=outcome.metadata.get("stretched", 1.0),
-        ))
+        levels.append(_level(planner, run, intervals))
         previous = best
         if best is None or outcome.cost < best.solution.cost:
             best, best_options = run, level_options
@@ -564,6 +556,19 @@ def plan_adaptive(
         segments_tried=len(levels), starts=first_starts,
     )
     return dataclasses.replace(solution, stats=stats, metadata=solution.metadata | metadata)
+
+
+def _level(planner: Planner, run: FamilyRun, intervals: int, failure: str = ""
+           ) -> RefinementLevel:
+    """The record of a level whose run gave a plan (``failure``: why it still counts as
+    failed).
+    """
+    plan = run.solution
+    return RefinementLevel(
+        plan.segments, plan.cost, plan.duration, True, plan.stats.solve_time,
+        plan.stats.build_time, failure,
+        speed_hull=tuple(planner.robot.joint_names[j] for j in run.speed_hull.joints),
+        intervals=intervals, stretched=plan.metadata.get("stretched", 1.0))
 
 
 def _solve_level(planner: Planner, task: Task, family: Spline, intervals: int,
