@@ -7,11 +7,13 @@ wall time <= 10 s per SCARA case and <= 60 s per UR5 / Panda move.
 
 Every case runs in a fresh process (so that the peak resident memory, ``ru_maxrss``, is that
 case's own and nothing is kept from an earlier case), once with :func:`emtraj.plan`'s options
-of ``spline="adaptive"`` (the B-spline of :mod:`emtraj.adaptive`: tolerance 0.2 %, at most 48
+of ``spline="adaptive"`` (the B-spline of :mod:`emtraj.planning.adaptive`: tolerance 0.2 %, at most
+48
 segments, the default 55 s time budget) and once, side by side, with the paper's quintic and
 its search over 2..6 segments (``spline="quintic"`` without ``segments``), each timed from
 loading the robot to the returned plan (NLP builds included; the compile cache of
-:mod:`emtraj.codegen` is warm after the first case). Printed per case: T_f (μ = 1) or J (μ < 1),
+:mod:`emtraj.support.codegen` is warm after the first case). Printed per case: T_f (μ = 1) or J (μ
+< 1),
 its ratio to the fine-mesh optimum of issue 10 (SCARA only), the segments it ended with, the
 segments of every level, why the refinement stopped, wall time and peak memory; for the arm
 moves also the largest excursion [rad or m] of the joints commanded to stay put (start = goal).
@@ -69,7 +71,7 @@ def run_case(case: list) -> dict:
     import numpy as np
 
     import emtraj
-    from emtraj.paper import TASKS
+    from emtraj.planning.paper import TASKS
 
     method = case[-1]
     started = time.perf_counter()

@@ -24,8 +24,8 @@ import time
 import numpy as np
 
 from emtraj.design import Candidate, DesignTask, Study
-from emtraj.paper import TASKS
-from emtraj.robot import load_robot
+from emtraj.model.robot import load_robot
+from emtraj.planning.paper import TASKS
 
 
 def main() -> None:

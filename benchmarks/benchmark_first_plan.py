@@ -3,13 +3,15 @@
     python benchmarks/benchmark_first_plan.py [--robot example-robot-data:xarm7] [--flags=-O0]
         [--compile-study]
 
-Drafts a motor table (emtraj.drafting, harmonic family) into a temporary folder, then plans one
+Drafts a motor table (emtraj.drives.drafting, harmonic family) into a temporary folder, then plans
+one
 move (quintic, 3 segments, μ = 1) in a fresh Python process twice: *cold*, with EMTRAJ_CACHE_DIR
 pointed at an empty temporary folder (the per-point functions are compiled to C), and *warm*,
 with the same cache (the compiled libraries are loaded). Each process prints the time of every
-stage; the C compile is timed by wrapping the planner's call to emtraj.codegen.compiled.
+stage; the C compile is timed by wrapping the planner's call to emtraj.support.codegen.compiled.
 
-``--flags`` replaces emtraj.codegen.JIT_FLAGS' optimisation level in the child processes (a side
+``--flags`` replaces emtraj.support.codegen.JIT_FLAGS' optimisation level in the child processes (a
+side
 by side of -O0 and -O1 needs two runs). ``--compile-study`` also compiles the two generated C
 functions one by one at -O0 and -O1 and times one evaluation of each (compiled vs CasADi's
 virtual machine), to see which flag pays. The machine's load is printed: compare runs side by
@@ -45,7 +47,7 @@ def child(robot_source: str, folder: str, flags: str | None, study: bool) -> dic
     import numpy as np
 
     import emtraj
-    import emtraj.codegen as codegen
+    import emtraj.support.codegen as codegen
     imported = time.perf_counter()
     if flags:
         codegen.JIT_FLAGS = (*flags.split(), *(f for f in codegen.JIT_FLAGS
@@ -154,7 +156,7 @@ def main() -> None:
 
     sys.path.insert(0, str(HERE.parent))
     import emtraj
-    from emtraj.drafting import draft_motor_table
+    from emtraj.drives.drafting import draft_motor_table
 
     with tempfile.TemporaryDirectory() as work:
         folder = Path(work) / "robot"

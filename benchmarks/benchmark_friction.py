@@ -25,9 +25,9 @@ import pathlib
 import time
 
 import emtraj
-from emtraj.audit import FEASIBILITY_TOLERANCE, audit_trajectory
-from emtraj.friction import FrictionModel
-from emtraj.paper import RESULTS, TASKS
+from emtraj.audit.dense import FEASIBILITY_TOLERANCE, audit_trajectory
+from emtraj.model.friction import FrictionModel
+from emtraj.planning.paper import RESULTS, TASKS
 
 ROBOT = pathlib.Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn"
 

@@ -3,7 +3,8 @@
 Issue 10's target: on every UR5 and Panda move the default plan's ``--gap`` is at most 2 %. Per
 move, in a fresh process: :func:`emtraj.plan` with its defaults (timed), then
 :meth:`emtraj.Solution.optimality_gap` with its defaults (the fine-mesh reference warm-started
-from the plan, within ``emtraj.gap.MAX_WALL_TIME`` = 120 s; timed). Printed: the plan's T_f, the
+from the plan, within ``emtraj.planning.gap.MAX_WALL_TIME`` = 120 s; timed). Printed: the plan's
+T_f, the
 reference's finest T and nodes, the gap, the reference's last change between meshes (how far it
 is from converged), the gap to its extrapolated mesh limit, the meshes' iterations and why the
 refinement stopped. The moves are those of ``benchmarks/benchmark_toppra.py``'s arm cases

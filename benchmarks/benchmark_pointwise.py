@@ -11,15 +11,17 @@ difference to CasADi's own, relative to its largest entry.
 
 Part 2, threads: one IPOPT run of the same UR5 B-spline NLP (6 spans, μ = 1, from the
 minimum-jerk guess) in a fresh process per thread count of the BLAS under MUMPS
-(``EMTRAJ_BLAS_THREADS``, :mod:`emtraj.threads`), first on the otherwise idle machine, then with a
+(``EMTRAJ_BLAS_THREADS``, :mod:`emtraj.support.threads`), first on the otherwise idle machine, then
+with a
 busy process spinning on another core (``--no-busy`` skips that); wall and CPU seconds of the run.
 
 Part 3, point threads: the pointwise Hessian and Jacobian of the Panda's 22-span B-spline NLP
 (6 intervals per span, as the adaptive level of that size builds it) in a fresh process per
-``EMTRAJ_POINT_THREADS`` (1, 2; :func:`emtraj.threads.point_map`), idle and beside a busy
+``EMTRAJ_POINT_THREADS`` (1, 2; :func:`emtraj.support.threads.point_map`), idle and beside a busy
 process: milliseconds per call (median), and whether the Hessian is the same to the last bit.
 
-Run from the repository root (the compile cache of :mod:`emtraj.codegen` warm, else the first
+Run from the repository root (the compile cache of :mod:`emtraj.support.codegen` warm, else the
+first
 pointwise build includes compiling)::
 
     python benchmarks/benchmark_pointwise.py
@@ -45,11 +47,11 @@ import casadi as ca
 import numpy as np
 
 import emtraj
-import emtraj.threads
-from emtraj.bspline import BSplineFamily
+import emtraj.support.threads
 from emtraj.constraints import DEFAULT_CONSTRAINTS
 from emtraj.ocp import Task
-from emtraj.solve import DEFAULT_STARTS
+from emtraj.planning.planner import DEFAULT_STARTS
+from emtraj.splines.bspline import BSplineFamily
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 
@@ -135,7 +137,8 @@ def part_derivatives(calls: int) -> None:
 
 
 def one_run() -> dict:
-    """Part 2's IPOPT run in this process (``EMTRAJ_BLAS_THREADS`` read by emtraj.threads)."""
+    """Part 2's IPOPT run in this process (``EMTRAJ_BLAS_THREADS`` read by
+    emtraj.support.threads)."""
     robot = load("ur5")
     nlp = transcription(robot, 6)
     planner = emtraj.Planner(robot)
@@ -166,7 +169,7 @@ def point_run(calls: int) -> dict:
     return {"hess_ms": per_call_ms(functions["hess_lag"], args_h, calls),
             "jac_ms": per_call_ms(functions["jac_g"], args_j, calls),
             "points": nlp.n_points,
-            "hess": hess.ravel().tolist(), "threads": emtraj.threads.point_threads()}
+            "hess": hess.ravel().tolist(), "threads": emtraj.support.threads.point_threads()}
 
 
 def part_point_threads(busy: bool, calls: int) -> None:

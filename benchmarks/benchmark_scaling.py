@@ -71,9 +71,9 @@ def run_one(robot_name: str, segments: int, mu: float, baseline: bool, jit: bool
         os.environ["EMTRAJ_JIT"] = "0"
     # imported here, after EMTRAJ_JIT is set: emtraj reads it when it compiles
     import emtraj
-    from emtraj.grids import default_intervals
-    from emtraj.solve import DEFAULT_STARTS
-    from emtraj.splines import make_spline
+    from emtraj.planning.planner import DEFAULT_STARTS
+    from emtraj.splines.grids import default_intervals
+    from emtraj.splines.polynomial import make_spline
 
     # --baseline: CasADi's own Hessian of the whole MX graph instead of the structured one
     derivatives = "casadi" if baseline else "auto"

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import emtraj
-from emtraj.paper import TASKS
+from emtraj.planning.paper import TASKS
 from emtraj.simulation import DesiredTrajectory, simulate
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"

@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 
 import emtraj
-from emtraj.bspline import BSplineFamily
-from emtraj.solve import StartingGuess, planner_for
+from emtraj.planning.planner import StartingGuess, planner_for
+from emtraj.splines.bspline import BSplineFamily
 from emtraj.transcription import hull
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"

@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 
 import emtraj
-from emtraj import baseline
+from emtraj.planning import baseline
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 PI = math.pi
@@ -216,7 +216,8 @@ def toppra_line(robot: emtraj.Robot, start, goal, parametrizer: str, gridpoints:
 
 
 def constant_limit_profile(robot: emtraj.Robot, start, goal, limits: baseline.ConstantLimits):
-    """The constant-limit profile of :mod:`emtraj.baseline` (what ``emtraj.plan`` offers as its
+    """The constant-limit profile of :mod:`emtraj.planning.baseline` (what ``emtraj.plan`` offers
+    as its
     baseline at μ = 1): (T [s], sampler(t) -> (q, q̇, q̈, q⃛))."""
     profile = baseline.jerk_limited_profile(np.asarray(start, float), np.asarray(goal, float),
                                             limits)

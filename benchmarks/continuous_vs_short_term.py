@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from emtraj.design import Candidate, DesignTask, Study
-from emtraj.robot import load_robot
+from emtraj.model.robot import load_robot
 
 #: The robot folders of this checkout (not those of another installed copy of emtraj).
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"

@@ -13,7 +13,7 @@ compiler, less sensitive to the load), the planner's build (NLP + C compile) and
 and T_f, with the load average before and after. Variants:
 
 - every ``--code LABEL=DIR`` (``PYTHONPATH=DIR``), as it is;
-- this checkout as it is (``-O0`` for the large per-point functions, see emtraj.codegen);
+- this checkout as it is (``-O0`` for the large per-point functions, see emtraj.support.codegen);
 - this checkout with the large functions compiled at ``-O1`` (the previous flags);
 - with ``--search``, this checkout searching the default segment counts instead of 3.
 """
@@ -44,10 +44,10 @@ MOVES = {
 
 _RUN = (
     "import sys\n"
-    "import emtraj.codegen as codegen\n"
+    "import emtraj.support.codegen as codegen\n"
     "if sys.argv[1] != '-':\n"
     "    codegen.LARGE_FUNCTION_FLAGS = (sys.argv[1], *codegen.LARGE_FUNCTION_FLAGS[1:])\n"
-    "from emtraj.cli import main\n"
+    "from emtraj.cli.main import main\n"
     "sys.exit(main(sys.argv[2:]))\n"
 )
 

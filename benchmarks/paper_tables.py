@@ -9,7 +9,7 @@ next to emtraj's as a Markdown table. Same as ``emtraj reproduce``.
 
 import sys
 
-from emtraj.cli import main
+from emtraj.cli.main import main
 
 if __name__ == "__main__":
     sys.exit(main(["reproduce", *sys.argv[1:]]))

@@ -7,12 +7,11 @@ constraints (Chettibi & Lemoine, 2007).
 >>> solution.duration, solution.audit.feasible                            # doctest: +SKIP
 """
 
-from .adaptive import AdaptiveOptions
-from .audit import Audit, FrictionFlip, LimitCheck, audit_trajectory
-from .baseline import ConstantLimits, JerkLimitedProfile, constant_limits, jerk_limited_profile
-from .binding import BindingSpan
-from .bspline import BSplineFamily
-from .catalog import (
+from .audit.binding import BindingSpan
+from .audit.dense import Audit, FrictionFlip, LimitCheck, audit_trajectory
+from .constraints import DEFAULT_CONSTRAINTS, Constraint
+from .design import Study, StudyError
+from .drives.catalog import (
     Catalog,
     CatalogAmplifier,
     CatalogError,
@@ -21,9 +20,8 @@ from .catalog import (
     drive_motor,
     load_catalog,
 )
-from .constraints import DEFAULT_CONSTRAINTS, Constraint
-from .design import Study, StudyError
-from .drafting import DraftError, MotorDraft, draft_motor_table
+from .drives.drafting import DraftError, MotorDraft, draft_motor_table
+from .drives.sizing import JointSizing, SizingReport, SizingWarning, sizing_report
 from .errors import (
     EmtrajError,
     InfeasibleTrajectoryError,
@@ -37,23 +35,30 @@ from .errors import (
     TaskError,
     UnsupportedJointError,
 )
-from .export import load_solution
-from .external import AuditedTrajectory, SampledTrajectory, audit_csv, read_sampled_trajectory
-from .friction import FrictionModel
-from .gap import OptimalityGap, OptimalityGapError, optimality_gap
-from .interrupt import Interrupted
-from .locking import LockedJoint, MimicJoint
-from .motors import Amplifier, Motor, MotorParameters, MotorTable, load_motor_table
+from .io import load_solution
+from .io.external import AuditedTrajectory, SampledTrajectory, audit_csv, read_sampled_trajectory
+from .model.friction import FrictionModel
+from .model.locking import LockedJoint, MimicJoint
+from .model.motors import Amplifier, Motor, MotorParameters, MotorTable, load_motor_table
+from .model.robot import Robot, load_robot
+from .model.signals import Signals, TrajectorySamples, evaluate_signals
 from .ocp import OptimalControlProblem, Task
-from .progress import Stage, StderrReporter
-from .reference import ReferenceSolution, reference_solution
-from .robot import Robot, load_robot
-from .signals import Signals, TrajectorySamples, evaluate_signals
+from .planning.adaptive import AdaptiveOptions
+from .planning.baseline import (
+    ConstantLimits,
+    JerkLimitedProfile,
+    constant_limits,
+    jerk_limited_profile,
+)
+from .planning.gap import OptimalityGap, OptimalityGapError, optimality_gap
+from .planning.planner import FamilyRun, Planner, StartingGuess, plan
+from .planning.solution import Solution, SolverStats
+from .reference.refinement import ReferenceSolution, reference_solution
 from .simulation import DesiredTrajectory, SimulationResult, read_trajectory_csv, simulate
-from .sizing import JointSizing, SizingReport, SizingWarning, sizing_report
-from .solve import FamilyRun, Planner, StartingGuess, plan
-from .splines import CubicSpline, QuinticSpline, Spline, make_spline
-from .trajectory import Solution, SolverStats
+from .splines.bspline import BSplineFamily
+from .splines.polynomial import CubicSpline, QuinticSpline, Spline, make_spline
+from .support.interrupt import Interrupted
+from .support.progress import Stage, StderrReporter
 from .transcription import MeshTranscription, SplineTranscription, TrajectoryProblem
 from .version import __version__
 
@@ -121,6 +126,7 @@ __all__ = [
     "StudyError",
     "Task",
     "TaskError",
+    "TrajectoryFileError",
     "TrajectoryProblem",
     "TrajectorySamples",
     "UnsupportedJointError",

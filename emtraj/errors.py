@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # for the annotation only: the audit module imports this one
-    from .audit import Audit
+    from .audit.dense import Audit
 
 
 class EmtrajError(Exception):
@@ -109,6 +109,13 @@ class InfeasibleTrajectoryError(EmtrajError):
 
 class SolutionFileError(EmtrajError):
     """A saved solution file cannot be read, or does not match the robot it is used with."""
+
+
+class TrajectoryFileError(EmtrajError):
+    """A sampled trajectory file (a CSV of ``t`` and ``<joint>.q`` columns) that cannot be read:
+    unreadable, not text, a missing or unknown column, a row of the wrong length, a cell that is
+    not a number. The message names the file, row and column.
+    """
 
 
 class JointLockError(TaskError):

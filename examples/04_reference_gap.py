@@ -1,6 +1,7 @@
 """04 — How far is a spline plan from the optimum? The fine-mesh reference on SCARA task 3.
 
-:func:`emtraj.reference.reference_solution` solves the same problem (eqs. 12–14) by a direct
+:func:`emtraj.reference.refinement.reference_solution` solves the same problem (eqs. 12–14) by a
+direct
 method over all smooth motions: piecewise-constant jerk on a mesh, every constraint at every
 node, free final time, the mesh doubled until T settles. Here Table 2's task 3 is planned at
 μ = 1 (minimum time) with a quintic spline of 5 segments, and the reference is started from that
@@ -20,7 +21,7 @@ import math
 import sys
 
 import emtraj
-from emtraj.reference import reference_solution
+from emtraj.reference.refinement import reference_solution
 
 #: Table 2, task 3: start and goal joint angles [rad].
 START = (0.0, math.pi / 6)

@@ -35,8 +35,8 @@ import toppra.algorithm
 import toppra.constraint
 
 import emtraj
-from emtraj import dynamics
-from emtraj.paper import TASKS
+from emtraj.model import dynamics
+from emtraj.planning.paper import TASKS
 from emtraj.simulation import DesiredTrajectory, SimulationResult, simulate
 from emtraj.simulation.plots import plot_comparison
 

@@ -10,8 +10,8 @@ import pytest
 from problems import SCARA_TASK3
 
 import emtraj
-from emtraj.robot import load_robot
-from emtraj.solve import DEFAULT_STARTS
+from emtraj.model.robot import load_robot
+from emtraj.planning.planner import DEFAULT_STARTS
 
 SCARA_DIR = pathlib.Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn"
 UR5_DIR = SCARA_DIR.parent / "ur5"

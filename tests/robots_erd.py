@@ -1,5 +1,5 @@
 """Test-only lookup of the URDFs that example-robot-data ships (the production resolver lives in
-emtraj.robot).  example-robot-data 6.0.0 has no Python loader: its URDFs are data files of the
+emtraj.model.robot).  example-robot-data 6.0.0 has no Python loader: its URDFs are data files of the
 installed distribution, under ``cmeel.prefix/share/example-robot-data/robots/``."""
 
 from __future__ import annotations

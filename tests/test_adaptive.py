@@ -17,13 +17,12 @@ from problems import SCARA_TASK3
 from scipy.interpolate import BSpline, PPoly
 
 import emtraj
-from emtraj import adaptive
-from emtraj.adaptive import SECOND_STAGE_SHARE, SECOND_STAGE_TOLERANCE, AdaptiveOptions
-from emtraj.bspline import BSplineFamily
-from emtraj.cli import _family_text, main
-from emtraj.export import load_solution, write_json
-from emtraj.robot import load_robot
-from emtraj.solve import (
+from emtraj.cli.main import _family_text, main
+from emtraj.io import load_solution, write_json
+from emtraj.model.robot import load_robot
+from emtraj.planning import adaptive
+from emtraj.planning.adaptive import SECOND_STAGE_SHARE, SECOND_STAGE_TOLERANCE, AdaptiveOptions
+from emtraj.planning.planner import (
     ADAPTIVE_STARTS,
     DEFAULT_STARTS,
     STRETCH_RTOL,
@@ -34,7 +33,8 @@ from emtraj.solve import (
     planner_for,
     stretched,
 )
-from emtraj.splines import make_spline
+from emtraj.splines.bspline import BSplineFamily
+from emtraj.splines.polynomial import make_spline
 from emtraj.transcription.carry import carried_multipliers, carried_row_scale
 from emtraj.transcription.deadline import REPAIR_RISE, VALUE_SETTLED, Settled
 

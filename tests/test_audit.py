@@ -12,7 +12,7 @@ from problems import SCARA_TASK3
 
 import emtraj
 from emtraj.constraints import Constraint, Samples
-from emtraj.solve import DEFAULT_STARTS
+from emtraj.planning.planner import DEFAULT_STARTS
 
 
 class JointTorque(Constraint):

@@ -11,7 +11,7 @@ import pytest
 
 import emtraj
 from emtraj.cli import main
-from emtraj.external import read_sampled_trajectory
+from emtraj.io.external import read_sampled_trajectory
 
 SCARA = str(Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn")
 

@@ -1,4 +1,5 @@
-"""The constant-limit baseline (emtraj.baseline): the double-S profile against its closed forms
+"""The constant-limit baseline (emtraj.planning.baseline): the double-S profile against its closed
+forms
 and a numerical integration, its B-spline against SciPy's, its limits against a hand
 derivation, and the adaptive planner never slower than it (issue 10, item 4)."""
 
@@ -16,11 +17,11 @@ from conftest import UR5_DIR
 from problems import double_integrator
 
 import emtraj
-from emtraj import baseline
-from emtraj.adaptive import AdaptiveOptions, plan_adaptive
 from emtraj.errors import TaskError
-from emtraj.robot import load_robot
-from emtraj.solve import DEFAULT_STARTS, planner_for
+from emtraj.model.robot import load_robot
+from emtraj.planning import baseline
+from emtraj.planning.adaptive import AdaptiveOptions, plan_adaptive
+from emtraj.planning.planner import DEFAULT_STARTS, planner_for
 
 # The double integrator's limits in the speed-bound case: v [rad/s], a [rad/s²], j [rad/s³]
 SPEED, CURRENT, CURRENT_RATE = 1.5, 4.0, 400.0

@@ -1,4 +1,4 @@
-"""Tests of emtraj.binding: which limits set T_f, from the NLP's multipliers.
+"""Tests of emtraj.audit.binding: which limits set T_f, from the NLP's multipliers.
 
 1. A hand-made set of rows: spans merge consecutive active grid points only, and a row counts
    only where its multiplier pushes against a bound it is on (the KKT sign convention).
@@ -22,7 +22,7 @@ import pytest
 from problems import double_integrator
 
 import emtraj
-from emtraj.binding import BindingSpan, binding_spans, describe_binding
+from emtraj.audit.binding import BindingSpan, binding_spans, describe_binding
 from emtraj.cli import main
 from emtraj.ocp import RowBlock
 

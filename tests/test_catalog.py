@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from emtraj.catalog import (
+from emtraj.drives.catalog import (
     DIRECT_DRIVE,
     SHIPPED_CATALOG,
     CatalogError,
@@ -17,8 +17,8 @@ from emtraj.catalog import (
     drive_motor,
     load_catalog,
 )
-from emtraj.motors import MotorTable
-from emtraj.robot import load_robot
+from emtraj.model.motors import MotorTable
+from emtraj.model.robot import load_robot
 
 RPM = 2 * math.pi / 60  # rad/s per rpm
 SCARA_DIR = Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn"

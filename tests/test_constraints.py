@@ -20,9 +20,9 @@ from emtraj.constraints import (
     Samples,
     Voltage,
 )
-from emtraj.grids import trapezoid_weights
-from emtraj.motors import MotorParameters
-from emtraj.signals import Signals
+from emtraj.model.motors import MotorParameters
+from emtraj.model.signals import Signals
+from emtraj.splines.grids import trapezoid_weights
 
 #: The ratios are a handful of divisions of exact binary fractions: 1e-12 is rounding only.
 TOL = 1e-12

@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 
 import emtraj
-import emtraj.threads
-from emtraj.bspline import BSplineFamily
+import emtraj.support.threads
 from emtraj.constraints import DEFAULT_CONSTRAINTS
 from emtraj.design.study import _worker_setup
 from emtraj.ocp import Task
 from emtraj.ocp.options import derivative_mode
-from emtraj.threads import (
+from emtraj.splines.bspline import BSplineFamily
+from emtraj.support.threads import (
     DEFAULT_THREADS,
     MAX_POINT_THREADS,
     POINT_THREADS_ENV,
@@ -225,7 +225,7 @@ def test_point_threads_give_the_serial_derivatives_to_the_bit(monkeypatch, threa
     # the per-point functions mapped over threads do each point's arithmetic as one thread
     # does: the same Hessian and Jacobian bit for bit (so the same IPOPT iterates), both equal
     # to CasADi's own
-    monkeypatch.setattr(emtraj.threads, "MIN_THREADED_NONZEROS", 0)  # this small NLP too
+    monkeypatch.setattr(emtraj.support.threads, "MIN_THREADED_NONZEROS", 0)  # this small NLP too
     monkeypatch.setenv(POINT_THREADS_ENV, "1")
     serial = pointwise_case("ur5", [0.0, 0.3, 0.5, 1.0], (0.41,))
     monkeypatch.setenv(POINT_THREADS_ENV, threads)
@@ -243,11 +243,12 @@ def test_point_maps_take_threads_only_for_enough_work(monkeypatch):
     x = ca.SX.sym("x", 3)
     point = ca.Function("point", [x], [ca.densify(ca.hessian(ca.sumsqr(ca.sin(x)), x)[0])])
     monkeypatch.setenv(POINT_THREADS_ENV, "2")
-    small = emtraj.threads.point_map(point, 10)  # 90 non-zeros
-    large = emtraj.threads.point_map(point, -(-emtraj.threads.MIN_THREADED_NONZEROS // 9))
+    small = emtraj.support.threads.point_map(point, 10)  # 90 non-zeros
+    large = emtraj.support.threads.point_map(point, -(-emtraj.support.threads.MIN_THREADED_NONZEROS
+    // 9))
     assert small.class_name() != "ThreadMap" and large.class_name() == "ThreadMap"
     monkeypatch.setenv(POINT_THREADS_ENV, "1")
-    assert emtraj.threads.point_map(point, 10**5).class_name() != "ThreadMap"
+    assert emtraj.support.threads.point_map(point, 10**5).class_name() != "ThreadMap"
     values = np.random.default_rng(0).normal(size=(3, 10))
     assert np.array_equal(np.asarray(small(values)), np.asarray(
         ca.Function.map(point, 10, "thread", 2)(values)))

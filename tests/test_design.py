@@ -25,10 +25,10 @@ from emtraj.design import (
     vary_candidates,
 )
 from emtraj.design.evaluate import evaluate
-from emtraj.motors import MotorTable
-from emtraj.paper import TASKS
-from emtraj.robot import load_robot
-from emtraj.solve import Planner
+from emtraj.model.motors import MotorTable
+from emtraj.model.robot import load_robot
+from emtraj.planning.paper import TASKS
+from emtraj.planning.planner import Planner
 
 ROOT = Path(__file__).resolve().parent.parent
 SCARA_DIR = ROOT / "robots" / "scara_irccyn"
@@ -220,7 +220,7 @@ def _cli(capsys, *args):
 
 
 def test_cli_bad_input_exits_2_with_one_line(capsys, tmp_path):
-    from emtraj.catalog import SHIPPED_CATALOG
+    from emtraj.drives.catalog import SHIPPED_CATALOG
 
     base = [SCARA_DIR, "--tasks", TASKS_FILE, "--workers", 1, "--segments", SEGMENTS]
     out = tmp_path / "s.csv"

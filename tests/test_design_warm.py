@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from emtraj.audit import audit_trajectory
+from emtraj.audit.dense import audit_trajectory
 from emtraj.design.evaluate import GUARD_MARGIN, NeighbourStore, parameter_point
-from emtraj.paper import TASKS
-from emtraj.robot import load_robot
-from emtraj.solve import Planner
+from emtraj.model.robot import load_robot
+from emtraj.planning.paper import TASKS
+from emtraj.planning.planner import Planner
 
 SCARA_DIR = Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn"
 

@@ -1,4 +1,5 @@
-"""emtraj.drafting and `emtraj motors init`: a drafted motor table that satisfies the sizing rules
+"""emtraj.drives.drafting and `emtraj motors init`: a drafted motor table that satisfies the sizing
+rules
 it states, plans, and bad input that is refused in one line with nothing written.
 """
 
@@ -12,7 +13,7 @@ import pytest
 
 import emtraj
 from emtraj.cli import main
-from emtraj.drafting import (
+from emtraj.drives.drafting import (
     DRAFT_HOLD_MARGIN,
     FAMILIES,
     INERTIA_EXPONENT,
@@ -22,8 +23,8 @@ from emtraj.drafting import (
     draft_motor_table,
     parse_joint_values,
 )
-from emtraj.motors import load_motor_table
-from emtraj.sizing import sizing_report
+from emtraj.drives.sizing import sizing_report
+from emtraj.model.motors import load_motor_table
 
 ROBOTS = pathlib.Path(__file__).resolve().parent.parent / "robots"
 SCARA_URDF = ROBOTS / "scara_irccyn" / "robot.urdf"

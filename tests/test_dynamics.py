@@ -1,4 +1,4 @@
-"""emtraj.dynamics: the CasADi transcription of Pinocchio's RNEA against Pinocchio itself."""
+"""emtraj.model.dynamics: the CasADi transcription of Pinocchio's RNEA against Pinocchio itself."""
 
 from __future__ import annotations
 
@@ -12,13 +12,13 @@ import pinocchio
 import pytest
 from robots_erd import erd_urdf
 
-from emtraj.dynamics import (
+from emtraj.errors import UnsupportedJointError
+from emtraj.model.dynamics import (
     angles_to_configuration,
     configuration_from_angles,
     rnea_derivatives_function,
     rnea_function,
 )
-from emtraj.errors import UnsupportedJointError
 
 MIXED_URDF = pathlib.Path(__file__).parent / "data" / "mixed_joints.urdf"
 

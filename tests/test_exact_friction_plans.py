@@ -17,7 +17,7 @@ import pytest
 from exact_model import exact_ratios, solution_exact_ratios
 
 import emtraj
-from emtraj.paper import TASKS
+from emtraj.planning.paper import TASKS
 
 #: A ratio up to this passes (the audit's own tolerance, 1 + 1e-3).
 LIMIT = 1.0 + 1e-3

@@ -1,4 +1,4 @@
-"""Tests of emtraj.export: CSV samples, JSON solution files and their atomic writing."""
+"""Tests of emtraj.io: CSV samples, JSON solution files and their atomic writing."""
 
 from __future__ import annotations
 
@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 import emtraj
-from emtraj import export
-from emtraj.audit import Audit, audit_trajectory
+from emtraj import io as export
+from emtraj.audit.dense import Audit, audit_trajectory
 from emtraj.errors import SolutionFileError
-from emtraj.export import load_solution, write_csv, write_json
-from emtraj.robot import load_robot
-from emtraj.splines import make_spline
-from emtraj.trajectory import Solution, SolverStats
+from emtraj.io import load_solution, write_csv, write_json
+from emtraj.model.robot import load_robot
+from emtraj.planning.solution import Solution, SolverStats
+from emtraj.splines.polynomial import make_spline
 
 SCARA_DIR = pathlib.Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn"
 
@@ -422,7 +422,7 @@ class Interrupted(Exception):
 
 
 def test_interrupted_write_leaves_nothing_behind(tmp_path):
-    """Every file (CSV, JSON, figures) is written through emtraj.files.atomic_write."""
+    """Every file (CSV, JSON, figures) is written through emtraj.support.files.atomic_write."""
 
     def half_then_fail(file):
         file.write("half a file,")

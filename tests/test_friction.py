@@ -18,7 +18,7 @@ from problems import double_integrator
 
 import emtraj
 from emtraj.errors import MotorTableError, TaskError
-from emtraj.friction import FrictionModel, smoothstep
+from emtraj.model.friction import FrictionModel, smoothstep
 
 # -- the NLP's envelope -------------------------------------------------------------------------
 

@@ -1,4 +1,4 @@
-"""Tests of emtraj.gap: the optimality gap printed with a plan (issue 10, item 2).
+"""Tests of emtraj.planning.gap: the optimality gap printed with a plan (issue 10, item 2).
 
 The reference is an estimate of the optimum, not a bound (docs/reference.md): a finite mesh lies
 above its limit by about its last change, so the gap must be non-negative up to that stated

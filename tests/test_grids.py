@@ -1,4 +1,4 @@
-"""Time grids and quadrature (emtraj.grids), against closed forms and SciPy.
+"""Time grids and quadrature (emtraj.splines.grids), against closed forms and SciPy.
 
 * The optimiser's Simpson weights integrate any cubic between knots exactly (closed-form
   integral of a random piecewise cubic), and are not exact for a quartic (so the test can fail).
@@ -12,8 +12,14 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from emtraj.grids import audit_grid, default_intervals, spline_grid, time_grid, trapezoid_weights
-from emtraj.splines import make_spline
+from emtraj.splines.grids import (
+    audit_grid,
+    default_intervals,
+    spline_grid,
+    time_grid,
+    trapezoid_weights,
+)
+from emtraj.splines.polynomial import make_spline
 
 #: Simpson's rule is exact for cubics: what is left is rounding of sums of ~50 terms of order 1.
 TOL_EXACT = 1e-13

@@ -29,7 +29,7 @@ MOTORS = (SCARA / "motors.toml").read_text()
 
 
 def emtraj_cli(*argv, cwd=None, timeout=120):
-    """Run ``python -m emtraj.cli`` in a subprocess: (exit status, stdout, stderr)."""
+    """Run ``python -m emtraj.cli.main`` in a subprocess: (exit status, stdout, stderr)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), EMTRAJ_JIT="0")
     done = subprocess.run([sys.executable, "-m", "emtraj.cli", *map(str, argv)], cwd=cwd,
                           env=env, capture_output=True, text=True, timeout=timeout)

@@ -1,5 +1,6 @@
-"""Strict numbers (emtraj.parsing), bounded input files (emtraj.inputs), memory estimates
-(emtraj.budget): the building blocks of the hostile-input guarantees, tested one by one."""
+"""Strict numbers (emtraj.support.parsing), bounded input files (emtraj.support.inputs), memory
+estimates
+(emtraj.support.memory): the building blocks of the hostile-input guarantees, tested one by one."""
 
 from __future__ import annotations
 
@@ -9,10 +10,17 @@ import tomllib
 
 import pytest
 
-from emtraj import budget
 from emtraj.errors import TaskError
-from emtraj.inputs import MAX_NESTING, json_depth, load_json, load_toml, read_text, toml_depth
-from emtraj.parsing import check_number, parse_float, parse_int
+from emtraj.support import memory as budget
+from emtraj.support.inputs import (
+    MAX_NESTING,
+    json_depth,
+    load_json,
+    load_toml,
+    read_text,
+    toml_depth,
+)
+from emtraj.support.parsing import check_number, parse_float, parse_int
 
 
 class Refused(Exception):

@@ -1,4 +1,4 @@
-"""SIGINT and SIGTERM stop CasADi solves and C compiles at once (emtraj.interrupt)."""
+"""SIGINT and SIGTERM stop CasADi solves and C compiles at once (emtraj.support.interrupt)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import time
 import casadi as ca
 import pytest
 
-from emtraj import codegen, interrupt
-from emtraj.codegen import MIN_INSTRUCTIONS
-from emtraj.interrupt import Interrupted, stop_on_signals
+from emtraj.support import codegen, interrupt
+from emtraj.support.codegen import MIN_INSTRUCTIONS
+from emtraj.support.interrupt import Interrupted, stop_on_signals
 
 
 def send_later(signum, seconds):

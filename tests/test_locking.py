@@ -15,13 +15,13 @@ import pinocchio as pin
 import pytest
 
 import emtraj
-from emtraj import dynamics
 from emtraj.cli import main
 from emtraj.errors import JointLockError
-from emtraj.locking import parse_locks
+from emtraj.model import dynamics
+from emtraj.model.locking import parse_locks
+from emtraj.model.sources import resolve_source
+from emtraj.planning.planner import StartingGuess
 from emtraj.simulation import RobotPlant
-from emtraj.solve import StartingGuess
-from emtraj.sources import resolve_source
 from emtraj.transcription.structured import per_point_functions
 
 ROOT = Path(__file__).resolve().parent.parent

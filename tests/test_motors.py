@@ -1,4 +1,5 @@
-"""emtraj.motors: the Motor properties, MotorParameters, the motor table, and the electrical model
+"""emtraj.model.motors: the Motor properties, MotorParameters, the motor table, and the electrical
+model
 of eqs. (3), (7) and (11) on NumPy arrays and on CasADi expressions."""
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 from emtraj.errors import MotorTableError
-from emtraj.motors import (
+from emtraj.model.motors import (
     Amplifier,
     Motor,
     MotorParameters,
@@ -23,7 +24,7 @@ from emtraj.motors import (
     motor_table_from_dict,
     motor_voltage,
 )
-from emtraj.robot import load_robot
+from emtraj.model.robot import load_robot
 
 SCARA_DIR = pathlib.Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn"
 

@@ -1,4 +1,5 @@
-"""The output transaction (emtraj.outputs): all files of a run or none, devices never replaced."""
+"""The output transaction (emtraj.support.outputs): all files of a run or none, devices never
+replaced."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import threading
 import pytest
 
 from emtraj.errors import SolutionFileError
-from emtraj.interrupt import Interrupted, stop_on_signals
-from emtraj.outputs import Output, check_targets, text_writer, write_outputs
+from emtraj.support.interrupt import Interrupted, stop_on_signals
+from emtraj.support.outputs import Output, check_targets, text_writer, write_outputs
 
 
 def output(flag, path, text="new\n"):

@@ -19,9 +19,9 @@ import pytest
 import emtraj
 from emtraj import MotorTable, Planner, load_robot
 from emtraj.errors import TaskError
-from emtraj.export import load_solution, write_json
+from emtraj.io import load_solution, write_json
 from emtraj.ocp.options import derivative_mode
-from emtraj.solve import DEFAULT_STARTS
+from emtraj.planning.planner import DEFAULT_STARTS
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 
@@ -80,7 +80,7 @@ def _pinocchio_torque(robot: emtraj.Robot, solution: emtraj.Solution, t: np.ndar
     data = robot.model.createData()
     torque = np.empty_like(samples.q)
     for k in range(len(t)):
-        config = emtraj.dynamics.configuration_from_angles(robot.model, samples.q[k])
+        config = emtraj.model.dynamics.configuration_from_angles(robot.model, samples.q[k])
         torque[k] = (pin.rnea(robot.model, data, config, samples.qd[k], samples.qdd[k])
                      + robot.viscous_friction * samples.qd[k]
                      + robot.coulomb_friction * np.sign(samples.qd[k]))

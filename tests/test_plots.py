@@ -1,4 +1,4 @@
-"""Tests of emtraj.plots: the solution figure (paper's Figs. 5–8) and the binding figure."""
+"""Tests of emtraj.io.plots: the solution figure (paper's Figs. 5–8) and the binding figure."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 pytest.importorskip("matplotlib")
 
 from emtraj.errors import SolutionFileError  # noqa: E402
-from emtraj.plots import (  # noqa: E402
+from emtraj.io.plots import (  # noqa: E402
     POSITION_RATIO_NOTE,
     RASTER_DPI,
     joint_bands,

@@ -13,8 +13,8 @@ import pytest
 
 import emtraj
 from emtraj.cli import main
-from emtraj.codegen import compiled
-from emtraj.progress import Stage, StderrReporter, reporting
+from emtraj.support.codegen import compiled
+from emtraj.support.progress import Stage, StderrReporter, reporting
 
 SCARA = str(Path(__file__).resolve().parent.parent / "robots" / "scara_irccyn")
 

@@ -19,10 +19,10 @@ import pinocchio as pin
 import pytest
 
 import emtraj
-from emtraj import dynamics
-from emtraj.motors import Motor
-from emtraj.robot import urdf_gear_ratios
-from emtraj.solve import planner_for
+from emtraj.model import dynamics
+from emtraj.model.motors import Motor
+from emtraj.model.robot import urdf_gear_ratios
+from emtraj.planning.planner import planner_for
 
 ROBOTS = pathlib.Path(__file__).resolve().parent.parent / "robots"
 UR5_TABLE = ROBOTS / "ur5" / "motors.toml"

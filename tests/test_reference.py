@@ -1,4 +1,4 @@
-"""Tests of emtraj.reference: the fine-mesh, jerk-controlled optimal-control reference.
+"""Tests of emtraj.reference.refinement: the fine-mesh, jerk-controlled optimal-control reference.
 
 1. A unit-inertia double integrator under a torque bound a, whose minimum rest-to-rest time over
    a distance d is the bang-bang 2·sqrt(d/a): the reference must approach it from above.
@@ -20,7 +20,7 @@ import pytest
 from problems import double_integrator
 
 import emtraj
-from emtraj.reference import ReferenceSolution, reference_solution
+from emtraj.reference.refinement import ReferenceSolution, reference_solution
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 

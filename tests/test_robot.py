@@ -1,4 +1,5 @@
-"""emtraj.robot: loading URDFs and motor tables, joint kinds and limits, gear ratios, friction,
+"""emtraj.model.robot: loading URDFs and motor tables, joint kinds and limits, gear ratios,
+friction,
 the joint torque of eq. (5), and the error raised for every kind of bad input."""
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from emtraj.errors import (
     RobotDescriptionError,
     UnsupportedJointError,
 )
-from emtraj.motors import MotorTable, load_motor_table
-from emtraj.robot import DEFAULT_FRICTION_SMOOTHING, load_robot
+from emtraj.model.motors import MotorTable, load_motor_table
+from emtraj.model.robot import DEFAULT_FRICTION_SMOOTHING, load_robot
 
 TESTS = pathlib.Path(__file__).resolve().parent
 SCARA_DIR = TESTS.parent / "robots" / "scara_irccyn"

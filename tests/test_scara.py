@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio
 import pytest
 
-from emtraj.motors import motor_current, motor_current_rate, motor_speed, motor_voltage
+from emtraj.model.motors import motor_current, motor_current_rate, motor_speed, motor_voltage
 
 N_STATES = 50
 

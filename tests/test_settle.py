@@ -16,7 +16,7 @@ import pytest
 from problems import double_integrator
 
 import emtraj
-from emtraj.reference import MESH_CONVERGED, reference_solution
+from emtraj.reference.refinement import MESH_CONVERGED, reference_solution
 from emtraj.transcription.deadline import REPAIR_RISE, VALUE_SETTLED, Settled
 
 #: IPOPT's tolerance on T is ~1e-8 relative at tol = 1e-8; a settled run stops within the

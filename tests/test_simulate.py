@@ -352,7 +352,8 @@ def test_positions_only_csv_gets_exact_derivatives_of_a_quintic(pendulum, tmp_pa
 
 def test_payload_and_configuration_map(pendulum):
     """A payload of m at the tool adds m·g·r to the shoulder's gravity torque (arm horizontal,
-    r = 0.9 m); the fast configuration map equals emtraj.dynamics.configuration_from_angles."""
+    r = 0.9 m); the fast configuration map equals
+    emtraj.model.dynamics.configuration_from_angles."""
     q = np.zeros(2)
     base = pin.computeGeneralizedGravity(pendulum.model, pendulum.model.createData(), q)
     loaded_model = with_payload(pendulum.model, 2.0)
@@ -363,7 +364,8 @@ def test_payload_and_configuration_map(pendulum):
     mixed = emtraj.load_robot(ROOT / "tests" / "data" / "mixed_joints.urdf")
     theta = np.random.default_rng(7).uniform(-3, 3, mixed.dof)
     np.testing.assert_array_equal(ConfigurationMap(mixed.model)(theta),
-                                  emtraj.dynamics.configuration_from_angles(mixed.model, theta))
+                                  emtraj.model.dynamics.configuration_from_angles(mixed.model,
+                                  theta))
 
 
 # -- command line ----------------------------------------------------------------------------------

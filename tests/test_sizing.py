@@ -1,4 +1,4 @@
-"""emtraj.sizing: the per-joint sizing figures and the warnings of `emtraj check`.
+"""emtraj.drives.sizing: the per-joint sizing figures and the warnings of `emtraj check`.
 
 The rules are tested on hand-made tables (a hobby-servo rotor inertia given in the wrong unit,
 placeholder URDF limits) and on the shipped tables, whose only warning is a real one.
@@ -15,10 +15,8 @@ import pytest
 import scipy.optimize
 
 import emtraj
-from emtraj import dynamics
 from emtraj.cli import main
-from emtraj.motors import motor_table_from_dict
-from emtraj.sizing import (
+from emtraj.drives.sizing import (
     MIN_HOLD_MARGIN,
     REFLECTED_INERTIA_FACTOR,
     ROTOR_ACCELERATION_TIME,
@@ -26,6 +24,8 @@ from emtraj.sizing import (
     sizing_report,
     survey_joint_ranges,
 )
+from emtraj.model import dynamics
+from emtraj.model.motors import motor_table_from_dict
 
 ROBOTS = pathlib.Path(__file__).resolve().parent.parent / "robots"
 SO101 = "example-robot-data:so101"

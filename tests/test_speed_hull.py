@@ -15,11 +15,11 @@ from scipy.interpolate import BSpline
 from test_derivatives import assert_equal_to_casadis, random_point
 
 import emtraj
-from emtraj.bspline import BSplineFamily
 from emtraj.constraints import DEFAULT_CONSTRAINTS, MotorSpeed
 from emtraj.errors import SolverOptionError
 from emtraj.ocp import Task
-from emtraj.solve import StartingGuess, planner_for
+from emtraj.planning.planner import StartingGuess, planner_for
+from emtraj.splines.bspline import BSplineFamily
 from emtraj.transcription import HullBasis, SpeedHull
 from emtraj.transcription.carry import carried_multipliers
 

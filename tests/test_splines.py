@@ -1,4 +1,5 @@
-"""Tests of emtraj.splines: quintic and Lin-Chang-Luh cubic splines (Chettibi & Lemoine 2007).
+"""Tests of emtraj.splines.polynomial: quintic and Lin-Chang-Luh cubic splines (Chettibi & Lemoine
+2007).
 
 Tolerances are relative. In normalised time tau = t / T a spline whose waypoints are of size
 ``wscale`` has a k-th derivative of natural size ``wscale / h_min**k`` (``h_min``: the shortest
@@ -17,7 +18,7 @@ import pytest
 from scipy.interpolate import CubicSpline as ScipyCubicSpline
 from scipy.interpolate import make_interp_spline
 
-from emtraj.splines import (
+from emtraj.splines.polynomial import (
     CubicSpline,
     QuinticSpline,
     Spline,

@@ -1,4 +1,4 @@
-"""The URDF's text checked against what it means (emtraj.urdf_checks): masses, inertias, joint
+"""The URDF's text checked against what it means (emtraj.model.urdf_checks): masses, inertias, joint
 origins, axes, limits, transmissions, names, size; and Pinocchio's build without silent drops."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import pinocchio as pin
 import pytest
 
 from emtraj.errors import RobotDescriptionError
-from emtraj.urdf import build_model, read_urdf_xml, urdf_gear_ratios
-from emtraj.urdf_checks import MAX_LINKS, check_inertia, check_urdf
+from emtraj.model.urdf import build_model, read_urdf_xml, urdf_gear_ratios
+from emtraj.model.urdf_checks import MAX_LINKS, check_inertia, check_urdf
 
 INERTIA = 'ixx="0.02" iyy="0.03" izz="0.04" ixy="0" ixz="0" iyz="0"'
 

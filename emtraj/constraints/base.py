@@ -18,7 +18,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..signals import Signals
+from ..model.signals import Signals
 
 #: A ratio to a limit up to 1 + this counts as within the limit (the optimiser's tolerance on
 #: its own grid is 1e-8; the rest is what the grid cannot see between its points). A
@@ -30,7 +30,8 @@ FEASIBILITY_TOLERANCE = 1e-3
 class Samples:
     """The signals of a trajectory on a time grid, with what the ratios to limits read.
 
-    The signals (:class:`~emtraj.signals.Signals`) are matrices ``(n_points, n_joints)``: NumPy
+    The signals (:class:`~emtraj.model.signals.Signals`) are matrices ``(n_points, n_joints)``:
+    NumPy
     numbers for the audit, CasADi expressions inside the NLP. ``weights`` (n_points,) integrate
     over normalised time: ∫₀ᵀ f dt ≈ duration · (weights @ f).
     """
@@ -46,7 +47,7 @@ class Samples:
     upper: np.ndarray
     """Joint upper limits [rad or m], shape (n_joints,)."""
     motors: Any
-    """:class:`~emtraj.motors.MotorParameters` (NumPy arrays or CasADi column vectors)."""
+    """:class:`~emtraj.model.motors.MotorParameters` (NumPy arrays or CasADi column vectors)."""
 
     @property
     def q(self) -> Any:

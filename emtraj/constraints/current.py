@@ -12,7 +12,7 @@ class PeakCurrent(Constraint):
     """I / Ī in [−1, 1] (eq. 14c), for every current the friction allows.
 
     Under the exact friction model the current is an interval [I_lo, I_hi] (both friction
-    extremes at rest, :mod:`emtraj.friction`): the NLP keeps I_hi / Ī <= 1 and I_lo / Ī >= −1,
+    extremes at rest, :mod:`emtraj.model.friction`): the NLP keeps I_hi / Ī <= 1 and I_lo / Ī >= −1,
     the audit reports max(|I_lo|, |I_hi|) / Ī.
     """
 

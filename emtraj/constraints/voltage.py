@@ -14,7 +14,7 @@ class Voltage(Constraint):
 
     Under the exact friction model U is an interval with the current's (R·I_lo, R·I_hi): the NLP
     keeps U_hi / Ū <= 1 and U_lo / Ū >= −1; dI/dt is the smooth part (friction flips at
-    velocity reversals are excluded, :mod:`emtraj.friction`).
+    velocity reversals are excluded, :mod:`emtraj.model.friction`).
     """
 
     name = "voltage"

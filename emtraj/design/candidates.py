@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..catalog import Catalog, drive_mass, drive_motor
-from ..motors import Motor
-from ..robot import Robot
+from ..drives.catalog import Catalog, drive_mass, drive_motor
+from ..model.motors import Motor
+from ..model.robot import Robot
 from .errors import StudyError
 
 #: More candidates than this is an error unless the caller raises the limit.

@@ -15,7 +15,7 @@ optimum than the default starts reach (on the SCARA catalogue sweep, 35 % longer
 and nothing in the solver's answer says so. After each warm-started solve, the guard looks for
 a witness: each of the :data:`GUARD_NEIGHBOURS` nearest stored plans, its path unchanged and its
 time scaled uniformly to T_w / (1 + :data:`GUARD_MARGIN`) (T_w the warm plan's T_f), is audited
-densely under this candidate's drives (:func:`~emtraj.audit.audit_trajectory`, the audit every
+densely under this candidate's drives (:func:`~emtraj.audit.dense.audit_trajectory`, the audit every
 plan passes). A stretched plan that passes, with J below J_w / (1 + GUARD_MARGIN), is a feasible
 trajectory of the same spline family better than the warm plan by more than the margin: proof
 that the warm solve stopped in a worse optimum. Only then is the task solved again from the
@@ -43,14 +43,14 @@ from typing import Any
 
 import numpy as np
 
-from ..audit import audit_trajectory
+from ..audit.dense import audit_trajectory
 from ..constraints import DEFAULT_CONSTRAINTS
 from ..errors import EmtrajError, InfeasibleTrajectoryError, TaskError
-from ..motors import Motor, MotorParameters, MotorTable, motor_table_from_dict
+from ..model.motors import Motor, MotorParameters, MotorTable, motor_table_from_dict
+from ..model.robot import Robot, load_robot
 from ..ocp import PARAMETER_FIELDS
-from ..robot import Robot, load_robot
-from ..solve import DEFAULT_STARTS, Planner, StartingGuess
-from ..trajectory import Solution
+from ..planning.planner import DEFAULT_STARTS, Planner, StartingGuess
+from ..planning.solution import Solution
 from .candidates import Candidate
 from .screening import screen
 from .tasks import DesignTask
@@ -149,7 +149,7 @@ class Evaluation:
 
 
 def motor_table_to_dict(table: MotorTable) -> dict[str, Any]:
-    """A motor table as the dictionary :func:`~emtraj.motors.motor_table_from_dict` reads."""
+    """A motor table as the dictionary :func:`~emtraj.model.motors.motor_table_from_dict` reads."""
     joints = {}
     for m in table.motors:
         row = {k: v for k, v in dataclasses.asdict(m).items()

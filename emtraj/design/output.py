@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO
 
-from ..files import atomic_write_text
+from ..support.files import atomic_write_text
 from .errors import StudyError
 
 MAGIC = "# emtraj design study"

@@ -27,8 +27,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..motors import Motor
-from ..robot import Robot
+from ..model.motors import Motor
+from ..model.robot import Robot
 from .tasks import DesignTask
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)

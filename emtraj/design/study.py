@@ -26,8 +26,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from ..robot import Robot
-from ..threads import POINT_THREADS_ENV
+from ..model.robot import Robot
+from ..support.threads import POINT_THREADS_ENV
 from .candidates import Candidate, chosen_joints
 from .errors import StudyError
 from .evaluate import WARM_STARTS, Evaluation, StudySpec, evaluate, motor_table_to_dict

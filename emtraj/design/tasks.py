@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..robot import Robot
+from ..model.robot import Robot
 from .errors import StudyError
 
 

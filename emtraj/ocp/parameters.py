@@ -6,7 +6,7 @@ and every drive of a sizing study: the electrical data and limits, and the gear 
 rotor inertia J_m too. The NLP samples the links' dynamics without the rotors
 (:attr:`~emtraj.Robot.link_torque_rate_function`); the reflected inertia J_m·N² enters the joint
 torque linearly in q̈ (eq. 5, exactly what Pinocchio's armature adds) and N the motor speed,
-current and back-EMF (eqs. 3, 7), all through :func:`~emtraj.signals.assemble_signals`, so a
+current and back-EMF (eqs. 3, 7), all through :func:`~emtraj.model.signals.assemble_signals`, so a
 gearbox changes a parameter, not the NLP.
 """
 
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..motors import MotorParameters
+from ..model.motors import MotorParameters
 from .task import Task
 
 #: The motor fields that are NLP parameters, in the order of the parameter vector.

@@ -9,7 +9,8 @@
 :class:`OptimalControlProblem` holds what every transcription shares: the robot, the constraint
 objects, the bounds on T_f, the task validation, the parameter layout and the sampled signals
 the constraints and the cost read. A transcription (:mod:`emtraj.transcription`) decides how
-q(t) becomes NLP variables; a strategy (:mod:`emtraj.solve`, :mod:`emtraj.reference`) how the
+q(t) becomes NLP variables; a strategy (:mod:`emtraj.planning.planner`,
+:mod:`emtraj.reference.refinement`) how the
 NLPs are solved.
 """
 
@@ -22,9 +23,9 @@ from typing import Any
 import numpy as np
 
 from ..constraints import DEFAULT_CONSTRAINTS, Constraint, Samples
-from ..motors import MotorParameters
-from ..robot import Robot
-from ..signals import Signals
+from ..model.motors import MotorParameters
+from ..model.robot import Robot
+from ..model.signals import Signals
 from .parameters import ParameterLayout
 from .task import DURATION_BOUNDS, Task, check_duration_bounds, check_motors, check_task
 

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .. import dynamics
 from ..errors import StaticHoldError, TaskError
-from ..motors import MotorParameters, motor_current, reflected_inertia
-from ..robot import Robot
+from ..model import dynamics
+from ..model.motors import MotorParameters, motor_current, reflected_inertia
+from ..model.robot import Robot
 
 #: Default bounds on the transfer time T_f [s].
 DURATION_BOUNDS = (0.01, 60.0)

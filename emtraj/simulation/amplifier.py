@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..motors import MotorParameters
+from ..model.motors import MotorParameters
 from .errors import SimulationInputError
 
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..motors import MotorParameters
+from ..model.motors import MotorParameters
 from .errors import SimulationInputError
 from .models import ConfigurationMap
 

@@ -16,7 +16,7 @@ from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
-from ..files import atomic_write, atomic_write_text
+from ..support.files import atomic_write, atomic_write_text
 from .errors import SimulationInputError
 
 if TYPE_CHECKING:

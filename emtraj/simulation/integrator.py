@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..motors import MotorParameters
+from ..model.motors import MotorParameters
 from .errors import SimulationInputError
 from .plant import RobotPlant
 

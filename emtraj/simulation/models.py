@@ -63,7 +63,7 @@ def with_payload(model: pin.Model, mass: float, frame: str | None = None) -> pin
 
 class ConfigurationMap:
     """Joint angles θ (nv,) -> Pinocchio configuration (nq,), as
-    :func:`emtraj.dynamics.configuration_from_angles` but precomputed for a fast inner loop:
+    :func:`emtraj.model.dynamics.configuration_from_angles` but precomputed for a fast inner loop:
     a continuous joint's configuration is (cos θ, sin θ).
     """
 

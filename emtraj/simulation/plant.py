@@ -21,7 +21,7 @@ inertia, eq. 5). Friction is the viscous F_v·q̇ plus the true, non-smooth Coul
   solved again, until every remaining f_c,j lies within its bound.
 
 The gear efficiency η: emtraj's planning model divides by η in both power-flow directions
-(motor current = Γ / (N·η·K), :func:`emtraj.motors.motor_current`). The plant's default gear
+(motor current = Γ / (N·η·K), :func:`emtraj.model.motors.motor_current`). The plant's default gear
 model ``"emtraj"`` is that same model, Γ_m = N·η·K·I always, so that a plan executed exactly draws
 the currents it was planned with; its gear loss (1 − η)·K·N·I·q̇ is a true loss when the motor
 drives the load and a (non-physical) gain when the load drives the motor. ``"physical"`` loses
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..motors import MotorParameters
+from ..model.motors import MotorParameters
 from .errors import SimulationInputError
 from .models import ConfigurationMap
 
@@ -115,7 +115,7 @@ class RobotPlant:
         self.stick_velocity = float(stick_velocity)
         self.stick_time_constant = float(stick_time_constant)
         self._can_stick = self.coulomb > 0
-        # Pinocchio's ABA and M⁻¹ refuse mimic joints (URDF <mimic>, emtraj.locking); for such
+        # Pinocchio's ABA and M⁻¹ refuse mimic joints (URDF <mimic>, emtraj.model.locking); for such
         # a model the forward dynamics solve M(q) q̈ = τ − b(q, q̇) with CRBA and RNEA instead.
         self._mimic = len(model.mimicking_joints) > 0
         # Some Pinocchio versions fill only the upper triangle of M⁻¹.

@@ -9,7 +9,7 @@ import os
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from ..files import atomic_write
+from ..support.files import atomic_write
 
 if TYPE_CHECKING:
     from .simulate import SimulationResult

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..trajectory import Solution
+from ..planning.solution import Solution
 from .amplifier import CurrentLoop
 from .controller import ComputedTorqueController, ComputedTorqueGains
 from .desired import DesiredTrajectory
@@ -40,7 +40,7 @@ from .plots import plot_simulation
 from .report import SimulationReport, joint_reports
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ..model.robot import Robot
 
 #: Default controller rate [Hz]: the paper's (sec. V).
 DEFAULT_CONTROLLER_RATE_HZ = 200.0

@@ -1,6 +1,7 @@
 """What one spline NLP's solution tells the next, finer one: its multipliers.
 
-The adaptive strategy (:mod:`emtraj.adaptive`) solves a family, splits some of its spans and
+The adaptive strategy (:mod:`emtraj.planning.adaptive`) solves a family, splits some of its spans
+and
 solves again from the old trajectory, which the finer family holds exactly. IPOPT started from
 that primal point alone re-centres from a large barrier and wanders (hundreds of iterations on
 the SCARA); started from a primal *and* dual point it stays near the old optimum. The rows of

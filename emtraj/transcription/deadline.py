@@ -72,6 +72,9 @@ class Deadline(ca.Callback):  # type: ignore[misc]  # casadi has no type hints
 #: The status of a run that :class:`Settled` ended (emtraj's own, not one of IPOPT's).
 VALUE_SETTLED = "Value_Settled"
 
+#: IPOPT / sqpmethod return statuses taken as converged.
+CONVERGED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"})
+
 #: How far [-] above its start a re-solve after an audit tightening may settle: the repairs of
 #: the SCARA's Table 2 tasks and of the Panda fold lift rose T by 0.02–1.05 %; one that rests
 #: 80 % above (SCARA task 2, μ = 1, 32 spans) has not found the tightened optimum.

@@ -17,7 +17,8 @@ cruise below the limit (the Panda's 4 rad base swing: three repairs at 12 spans,
 than a constant-limit trapezoid). So where the audit finds a joint's motor speed exceeded again
 after one tightening (the mark of a cruise: the excess moves with the bound), or finds it
 exceeded on a joint that has a hull elsewhere, the spans that hold the excess take the hull
-(:meth:`SpeedHull.widened`, :meth:`emtraj.solve.Planner.solve_family`): only there, since on a
+(:meth:`SpeedHull.widened`, :meth:`emtraj.planning.planner.Planner.solve_family`): only there,
+since on a
 coarse level the hull of a span where the move accelerates may cost T_f, and a single narrow
 peak is repaired by one tightening as any limit is.
 
@@ -32,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..bspline import MIN_SPAN, BSplineFamily
 from ..errors import SolverOptionError
+from ..splines.bspline import MIN_SPAN, BSplineFamily
 
 #: The hull of a span is that of the same curve on this many equal sub-spans (a SCARA with its
 #: motor speeds at 30 %, task 2, 4 uniform spans, the hull at the first excess: T_f 2.088 s on
@@ -63,7 +64,7 @@ class HullBasis:
     def of(cls, family: BSplineFamily) -> HullBasis:
         """The basis of ``family``: its curve as a member of the family with every span split
         into :data:`SUBDIVISION` parts (exact: the finer family holds it), then that family's
-        :attr:`~emtraj.bspline.BSplineFamily.derivative_control_matrix`.
+        :attr:`~emtraj.splines.bspline.BSplineFamily.derivative_control_matrix`.
         """
         s = family.knot_fractions
         parts = np.linspace(0.0, 1.0, SUBDIVISION + 1)[1:-1]

@@ -7,7 +7,8 @@ its variables are T, the node states z_k = (p, p', p'') = (q, T q̇, T² q̈) an
 w_k = T³ q⃛. In these variables the exact triple-integrator step over Δτ = 1/N is a *linear*
 equality (multiple-shooting continuity) and only the electro-mechanics depend on T. One SX
 function of one node (kinematics → the links' Γ_l and dΓ_l/dt) is mapped over the N + 1 nodes;
-the friction envelope and the motors are added on the mesh (:mod:`emtraj.friction`), exactly as
+the friction envelope and the motors are added on the mesh (:mod:`emtraj.model.friction`), exactly
+as
 in the spline NLP. From :data:`~emtraj.ocp.options.STRUCTURED_MIN_DOF` joints on, IPOPT gets the
 structured Hessian and Jacobian (:mod:`emtraj.transcription.structured`, over the 2N points of
 nodes and inner nodes): on a UR5 move at N = 40, 0.22 s per iteration against 0.95 s with
@@ -37,10 +38,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .. import interrupt
 from ..constraints import Constraint, Samples
 from ..errors import TaskError
-from ..motors import MotorParameters
+from ..model.motors import MotorParameters
+from ..model.signals import Signals, assemble_signals
 from ..ocp import (
     OnProblem,
     OptimalControlProblem,
@@ -51,8 +52,8 @@ from ..ocp import (
     objective,
 )
 from ..ocp.options import derivative_mode, options_key, reference_nlpsol_options
-from ..signals import Signals, assemble_signals
-from ..threads import limit_solver_threads
+from ..support import interrupt
+from ..support.threads import limit_solver_threads
 from .deadline import VALUE_SETTLED, Settled
 from .structured import structured_derivatives
 
@@ -202,7 +203,7 @@ class MeshTranscription(OnProblem):
         """(z, w, T) at one node -> (q, q̇, q̈, q⃛, Γ_l, dΓ_l/dt): the kinematics and the links'
         torque and its rate (eq. 5 without the rotors and the Coulomb friction); the rotors'
         J_m·N², the friction and the motors (eq. 7) are added on the whole mesh by
-        :func:`~emtraj.signals.assemble_signals`.
+        :func:`~emtraj.model.signals.assemble_signals`.
         """
         n = self.robot.dof
         z, w, duration = ca.SX.sym("z", 3 * n), ca.SX.sym("w", n), ca.SX.sym("T")

@@ -37,10 +37,10 @@ from collections.abc import Callable, Sequence
 import casadi as ca
 import numpy as np
 
-from ..codegen import compiled
 from ..ocp import OptimalControlProblem
-from ..progress import report
-from ..threads import point_map
+from ..support.codegen import compiled
+from ..support.progress import report
+from ..support.threads import point_map
 
 #: ``one_point(duration, kinematics) -> (e, g)``: one grid point as a transcription states it,
 #: from T_f and the joint-major kinematics (n, 1) each: the electrical integrand of eq. (12)

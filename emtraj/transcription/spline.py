@@ -8,7 +8,7 @@ electrical data and limits), for motor-sizing studies without rebuilding.
 With knots t_k = T·s_k the spline is q(t) = p(t/T), where p is linear in the control points and
 does not depend on T, so q⁽ᵏ⁾ at the grid is a constant matrix times the control points divided by
 T^k: the NLP evaluates the splines exactly, and only the dynamics are nonlinear. The constraints
-hold on the grid of :func:`~emtraj.grids.spline_grid`, the electrical term of eq. (12) is
+hold on the grid of :func:`~emtraj.splines.grids.spline_grid`, the electrical term of eq. (12) is
 integrated with its Simpson weights; on a B-spline family the motor-speed limit may also hold on
 the control points of p'(τ) where the audit found it exceeded between grid points (its
 :class:`~emtraj.transcription.hull.SpeedHull`).
@@ -26,12 +26,11 @@ import casadi as ca
 import numpy as np
 from scipy.sparse import csc_matrix, diags
 
-from .. import interrupt
-from ..bspline import BSplineFamily
 from ..constraints import DEFAULT_CONSTRAINTS, Constraint, MotorSpeed
 from ..errors import SolverOptionError
-from ..grids import spline_grid
-from ..motors import MotorParameters
+from ..model.motors import MotorParameters
+from ..model.robot import Robot
+from ..model.signals import assemble_signals
 from ..ocp import (
     DURATION_BOUNDS,
     OnProblem,
@@ -51,10 +50,11 @@ from ..ocp.options import (
     options_key,
     spline_nlpsol_options,
 )
-from ..robot import Robot
-from ..signals import assemble_signals
-from ..splines import SPLINE_KINDS, Spline
-from ..threads import limit_solver_threads
+from ..splines.bspline import BSplineFamily
+from ..splines.grids import spline_grid
+from ..splines.polynomial import SPLINE_KINDS, Spline
+from ..support import interrupt
+from ..support.threads import limit_solver_threads
 from .deadline import VALUE_SETTLED, Settled
 from .hull import HullBasis, SpeedHull
 from .pointwise import point_functions, pointwise_derivatives
@@ -90,7 +90,7 @@ class RawResult:
     """The decision vector [T_f, free points (joint-major)] at the solution."""
     lam_g: np.ndarray | None = None
     """The solver's multipliers of the constraint rows g at the solution (for
-    :func:`emtraj.binding.binding_spans`, and a warm start)."""
+    :func:`emtraj.audit.binding.binding_spans`, and a warm start)."""
     lam_x: np.ndarray | None = None
     """The solver's multipliers of the bounds on x at the solution (for a warm start)."""
     g: np.ndarray | None = None
@@ -267,7 +267,8 @@ class SplineTranscription(OnProblem):
 
     def row_times(self, duration: float) -> dict[Any, np.ndarray]:
         """The times [s] of the rows of each block kind with one row per point, and of each
-        joint's hull rows under ``("hull", joint)`` (for :func:`emtraj.binding.binding_spans`).
+        joint's hull rows under ``("hull", joint)`` (for
+        :func:`emtraj.audit.binding.binding_spans`).
         """
         times: dict[Any, np.ndarray] = {"grid": self.tau * duration}
         for j in self.speed_hull.joints:

@@ -13,7 +13,8 @@ cheap outer functions (kinematics, the rotors' reflected inertia J_m·N²·q̈, 
 envelope, the motors' electrical model, ratios, the cost: everything the drive parameters
 enter), the second the per-point Jacobian and
 Hessian of em, SX functions of 4n inputs evaluated once per grid point (compiled to C by
-:func:`~emtraj.codegen.compiled` when a compiler is found). The constraint Jacobian is that of
+:func:`~emtraj.support.codegen.compiled` when a compiler is found). The constraint Jacobian is that
+of
 g(x, Ȳ + J̄ (z(x) − z̄)). Both equal CasADi's own derivatives of the NLP to rounding
 (``tests/test_derivatives.py``); only the number of operations changes.
 """
@@ -25,10 +26,10 @@ from collections.abc import Callable, Sequence
 
 import casadi as ca
 
-from ..codegen import compiled
-from ..progress import report
-from ..robot import Robot
-from ..threads import point_map
+from ..model.robot import Robot
+from ..support.codegen import compiled
+from ..support.progress import report
+from ..support.threads import point_map
 
 #: ``outer(signals) -> (cost, g)``: the NLP's cost and constraint rows from the signals Y on the
 #: grid (Γ_l, dΓ_l/dt of :attr:`~emtraj.Robot.link_torque_rate_function`, each
@@ -47,7 +48,7 @@ def per_point_functions(robot: Robot) -> tuple[ca.Function, ca.Function, ca.Spar
 
     z = (q, q̇, q̈, q⃛) and Y = (Γ_r, dΓ_r/dt), the links' joint torque of eq. (5) without friction
     and rotors, and its rate (:attr:`Robot.link_torque_rate_function`), compiled
-    (:func:`~emtraj.codegen.compiled`),
+    (:func:`~emtraj.support.codegen.compiled`),
     with the sparsity of their matrix outputs; built once per robot and shared by every NLP.
     """
     if robot not in _PER_POINT:
