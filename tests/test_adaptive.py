@@ -22,17 +22,9 @@ from emtraj.io import load_solution, write_json
 from emtraj.model.robot import load_robot
 from emtraj.planning import adaptive
 from emtraj.planning.adaptive import SECOND_STAGE_SHARE, SECOND_STAGE_TOLERANCE, AdaptiveOptions
-from emtraj.planning.planner import (
-    ADAPTIVE_STARTS,
-    DEFAULT_STARTS,
-    STRETCH_RTOL,
-    Planner,
-    _peak_points,
-    _warm_duals,
-    default_spline,
-    planner_for,
-    stretched,
-)
+from emtraj.planning.family import FamilySolve, SolveSettings, Tightening
+from emtraj.planning.planner import ADAPTIVE_STARTS, DEFAULT_STARTS, default_spline, planner_for
+from emtraj.planning.repairs import STRETCH_RTOL, peak_points, stretched, warm_duals
 from emtraj.splines.bspline import BSplineFamily
 from emtraj.splines.polynomial import make_spline
 from emtraj.transcription.carry import carried_multipliers, carried_row_scale
@@ -342,7 +334,7 @@ def test_grid_points_added_within_a_family_carry_its_tightening_and_multipliers(
             assert np.array_equal(new[kept], old)
         else:
             assert np.array_equal(new, old)
-    lam_x, lam_g = _warm_duals(run, pinned, coarse)
+    lam_x, lam_g = warm_duals(run, pinned, coarse)
     assert np.array_equal(lam_x, run.lam_x)
     for block, other in zip(pinned.blocks, coarse.blocks, strict=True):
         assert math.isclose(lam_g[block.first:block.last].sum(),
@@ -364,8 +356,8 @@ def test_the_peak_points_are_where_a_grid_limit_but_the_speed_was_exceeded(level
     _, _, coarse, _, _ = level_pair
     audit = _Audit(_Check("current", 0.25), _Check("voltage", 0.5), _Check("motor_speed", 0.75),
                    _Check("rms_current", 0.0, over_the_move=True), _Check("current", 2.5))
-    assert _peak_points(audit, coarse, 2.0) == (0.125, 0.25, 1.0)
-    assert _peak_points(_Audit(), coarse, 2.0) == coarse.extra_points
+    assert peak_points(audit, coarse, 2.0) == (0.125, 0.25, 1.0)
+    assert peak_points(_Audit(), coarse, 2.0) == coarse.extra_points
 
 
 def test_a_minimum_time_repair_pins_the_peaks_as_grid_points(scara, monkeypatch):
@@ -447,64 +439,106 @@ def test_a_plan_whose_repairs_ended_may_pass_slowed_down(scara):
     assert np.array_equal(plan.waypoints[1:-1], unstretched.free_points)
     assert plan.binding == () and not run.solution.audit.violations
     assert f"slowed down by {100 * (factor - 1):.2f} %" in _family_text(plan)
-    # the same run, stretched within T_f's upper bound or not at all
+    # the same run, stretched within T_f's upper bound or not at all (the family's own steps)
     longest = unstretched.duration * (1 + (factor - 1) / 2)
-    assert planner._stretched(run.problem, task, [unstretched], motors, 0.2, longest) is None
-    again = planner._stretched(run.problem, task, [unstretched], motors, 0.2, math.inf)
-    assert again is not None and again[3] == factor and again[0] == plan.audit
+    settings = SolveSettings(tightening=Tightening.LOCAL, lazy_means=True, max_refinements=0,
+                             stretch=0.2)
+    solve = FamilySolve(planner, task, family, 4, [guess], motors, settings)
+    solve.solve_guesses()
+    audited = solve.audit_converged()
+    solve.settings = dataclasses.replace(settings, duration_bounds=(0.01, longest))
+    with pytest.raises(emtraj.InfeasibleTrajectoryError, match="after 0 grid refinements"):
+        solve.slowed_down(audited, late=False)
+    solve.settings = dataclasses.replace(settings, duration_bounds=(0.01, math.inf))
+    (audit, *_), again = solve.slowed_down(audited, late=False)
+    assert again == factor and audit == plan.audit
 
 
-def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara, monkeypatch):
+class Scripted:
+    """A stand-in for the planner behind the adaptive strategy (its FamilySolver protocol): it
+    answers every family's solve through the real planner, records what it was asked, and lets
+    the test replace the answer (``alter(call number, solve) -> FamilyRun``)."""
+
+    def __init__(self, planner, alter=None):
+        self.planner, self.alter, self.asked = planner, alter, []
+        self.robot, self.constraints = planner.robot, planner.constraints
+        self.audit_friction = planner.audit_friction
+
+    def family_problem(self, *args, **kwargs):
+        return self.planner.family_problem(*args, **kwargs)
+
+    def starting_guess(self, *args):
+        return self.planner.starting_guess(*args)
+
+    def solve_family(self, task, family, intervals, guesses, settings=None, start=None, *,
+                     motors=None):
+        self.asked.append((task.mu, family.segments, intervals, len(guesses), settings))
+
+        def solve():
+            return self.planner.solve_family(task, family, intervals, guesses, settings, start,
+                                             motors=motors)
+        return solve() if self.alter is None else self.alter(len(self.asked), solve)
+
+
+def plan_with(solver, mu, **options):
+    """What emtraj.plan(robot, *SCARA_TASK3, mu=mu, ...) plans, through ``solver``."""
+    motors = solver.planner.ocp.motors(None)
+    options = {"time_budget": adaptive.DEFAULT_TIME_BUDGET} | options
+    return adaptive.plan_adaptive(solver, solver.planner.check_task(*SCARA_TASK3, mu, motors),
+                                  motors, options=AdaptiveOptions(**options),
+                                  starts=DEFAULT_STARTS[:ADAPTIVE_STARTS])
+
+
+def test_the_scripted_planner_plans_as_the_planner(scara):
+    """The stand-in changes nothing by itself: the same plan, to the bit."""
+    plan = plan_with(Scripted(planner_for(scara)), 0.6, max_segments=12)
+    same = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=12)
+    assert plan.duration == same.duration and np.array_equal(plan.waypoints, same.waypoints)
+
+
+def test_a_refined_level_without_a_plan_is_solved_again_on_a_denser_grid(scara):
     """A refined level whose repairs give no audited plan is solved once more with
     DENSER_GRID times its grid intervals per span (the levels after it too); a second such
     level ends the refinement with the best plan so far."""
-    calls: list[tuple[int, int]] = []
-    original = adaptive._solve_level
-
-    def failing(planner, task, family, intervals, guesses, *, first, **options):
-        calls.append((family.segments, intervals))
-        if len(calls) in (2, 4):  # the first refined level, and the next level after the retry
+    def failing(call, solve):
+        if call in (2, 4):  # the first refined level, and the next level after the retry
             raise emtraj.InfeasibleTrajectoryError("no audited plan (test)")
-        return original(planner, task, family, intervals, guesses, first=first, **options)
+        return solve()
 
-    monkeypatch.setattr(adaptive, "_solve_level", failing)
-    plan = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=48)
-    (s0, i0), (s1, i1), (s2, i2), (s3, i3) = calls
+    solver = Scripted(planner_for(scara), failing)
+    plan = plan_with(solver, 0.6, max_segments=48)
+    (_, s0, i0, *_), (_, s1, i1, *_), (_, s2, i2, *_), (_, s3, i3, *_) = solver.asked
     def denser(spans):
-        return adaptive._intervals(BSplineFamily.uniform(spans), AdaptiveOptions(), 0.6,
-                                   adaptive.DENSER_GRID)
+        return adaptive.intervals_per_span(BSplineFamily.uniform(spans), AdaptiveOptions(), 0.6,
+                                           adaptive.DENSER_GRID)
 
     assert s1 == s2 and s3 > s2 and i2 == denser(s2) >= 1.8 * i1 and i3 == denser(s3)
     levels = plan.metadata["levels"]
     assert [lv["feasible"] for lv in levels] == [True, False, True, False]
     assert [lv["intervals"] for lv in levels] == [i0, i1, i2, i3]
     assert plan.metadata["stopped_by"] == "infeasible_level"
+    assert plan.metadata["stopped_by"] is adaptive.StopReason.INFEASIBLE_LEVEL
     assert plan.feasible and plan.cost == levels[2]["cost"]
 
 
-def test_a_level_that_passes_only_slowed_down_is_retried_and_stays_a_candidate(
-        scara, monkeypatch):
+def test_a_level_that_passes_only_slowed_down_is_retried_and_stays_a_candidate(scara):
     """A refined level whose plan passed the audit only slowed down (its repairs ran out)
     while the budget lasts counts as failed: the same family runs again on the denser grid,
     from the best plan before it; its slowed plan still competes at the end (here made the
     cheapest, so it is the plan)."""
-    calls: list[tuple[int, int]] = []
-    original = adaptive._solve_level
-
-    def slowed(planner, task, family, intervals, guesses, *, first, **options):
-        calls.append((family.segments, intervals))
-        run = original(planner, task, family, intervals, guesses, first=first, **options)
-        if len(calls) == 2:
+    def slowed(call, solve):
+        run = solve()
+        if call == 2:
             solution = dataclasses.replace(
                 run.solution, cost=0.5 * run.solution.cost,
                 metadata=run.solution.metadata | {"stretched": 1.01})
             run = dataclasses.replace(run, solution=solution)
         return run
 
-    monkeypatch.setattr(adaptive, "_solve_level", slowed)
-    plan = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, max_segments=48, time_budget=1e9)
-    (s1, i1), (s2, i2) = calls[1], calls[2]
-    assert s1 == s2 and i2 == adaptive._intervals(
+    solver = Scripted(planner_for(scara), slowed)
+    plan = plan_with(solver, 0.6, max_segments=48, time_budget=1e9)
+    (_, s1, i1, *_), (_, s2, i2, *_) = solver.asked[1], solver.asked[2]
+    assert s1 == s2 and i2 == adaptive.intervals_per_span(
         BSplineFamily.uniform(s2), AdaptiveOptions(), 0.6, adaptive.DENSER_GRID) > i1
     levels = plan.metadata["levels"]
     assert levels[1]["feasible"] and "slowed down by 1.00 %" in levels[1]["failure"]
@@ -512,49 +546,34 @@ def test_a_level_that_passes_only_slowed_down_is_retried_and_stays_a_candidate(
     assert all(plan.cost < lv["cost"] for i, lv in enumerate(levels) if i != 1)
 
 
-def test_only_the_refined_levels_may_stretch(scara, monkeypatch):
+def test_only_the_refined_levels_may_stretch(scara):
     """Level 0 tries its other starting guesses instead, and the second stage keeps the first
     stage's plan instead: neither is slowed down; every refined level may be, by
     LEVEL_STRETCH."""
-    stretches: list[tuple[bool, float]] = []  # (second stage, stretch) per solve
-    original = Planner.solve_family
-
-    def spy(self, task, family, intervals, guesses, **options):
-        stretches.append(("duration_bounds" in options, options.get("stretch", 0.0)))
-        return original(self, task, family, intervals, guesses, **options)
-
-    monkeypatch.setattr(Planner, "solve_family", spy)
-    plan = emtraj.plan(scara, *SCARA_TASK3, mu=1.0, max_segments=12, time_budget=1e9)
-    levels = [stretch for second, stretch in stretches if not second]
+    solver = Scripted(planner_for(scara))
+    plan = plan_with(solver, 1.0, max_segments=12, time_budget=1e9)
+    levels = [settings.stretch for mu, *_, settings in solver.asked
+              if settings.duration_bounds is None]
     assert len(levels) == len(plan.metadata["levels"]) >= 2
     assert levels[0] == 0.0 and set(levels[1:]) == {adaptive.LEVEL_STRETCH}
-    assert [stretch for second, stretch in stretches if second] == [0.0]
+    assert [settings.stretch for *_, settings in solver.asked
+            if settings.duration_bounds is not None] == [0.0]
 
 
-def test_a_level_cut_short_does_not_end_the_refinement_by_its_tolerance(scara, monkeypatch):
+def test_a_level_cut_short_does_not_end_the_refinement_by_its_tolerance(scara):
     """With a 50 % tolerance level 1 ends the refinement ("tolerance"); when its run is marked
     cut short (its cap or the budget ended it), its small gain proves nothing and level 2 is
     solved too."""
-    original = adaptive._solve_level
+    def cut_at_level_1(call, solve):
+        run = solve()
+        if call == 2:
+            run = dataclasses.replace(run, result=dataclasses.replace(
+                run.result, status="Maximum_WallTime_Exceeded"))
+            assert run.cut_short
+        return run
 
-    def cut_at(level_index: int):
-        calls: list[int] = []
-
-        def solve(planner, task, family, intervals, guesses, *, first, **options):
-            run = original(planner, task, family, intervals, guesses, first=first, **options)
-            calls.append(family.segments)
-            if len(calls) == level_index + 1:
-                run = dataclasses.replace(run, result=dataclasses.replace(
-                    run.result, status="Maximum_WallTime_Exceeded"))
-                assert run.cut_short
-            return run
-        return solve
-
-    plans = {}
-    for cut in (None, 1):
-        monkeypatch.setattr(adaptive, "_solve_level",
-                            original if cut is None else cut_at(cut))
-        plans[cut] = emtraj.plan(scara, *SCARA_TASK3, mu=0.6, tolerance=0.5)
+    plans = {cut: plan_with(Scripted(planner_for(scara), alter), 0.6, tolerance=0.5)
+             for cut, alter in ((None, None), (1, cut_at_level_1))}
     plain, cut = [[lv["segments"] for lv in plans[k].metadata["levels"]] for k in (None, 1)]
     assert len(plain) == 2 and plans[None].metadata["stopped_by"] == "tolerance", plain
     assert cut[:2] == plain and len(cut) == 3, cut
@@ -565,24 +584,23 @@ class _Stop(Exception):
     """Ends a plan at its first level (the test has what it asked)."""
 
 
-def test_the_first_level_settles_at_minimum_time_only(scara, monkeypatch):
+def test_the_first_level_settles_at_minimum_time_only(scara):
     """Level 0 ends once T has settled (INITIAL_SETTLE_RTOL) at μ = 1; at μ < 1 it runs to
     IPOPT's end (a first run from a guess may rest far above the optimum of J)."""
-    asked: list[tuple[float, bool, float | None]] = []
-
-    def spy(planner, task, family, intervals, guesses, *, first, **options):
-        asked.append((task.mu, first, options.get("settle")))
+    def stop(call, solve):
         raise _Stop
 
-    monkeypatch.setattr(adaptive, "_solve_level", spy)
+    asked = []
     for mu in (1.0, 0.6):
+        solver = Scripted(planner_for(scara), stop)
         with pytest.raises(_Stop):
-            emtraj.plan(scara, *SCARA_TASK3, mu=mu)
-    assert asked == [(1.0, True, adaptive.INITIAL_SETTLE_RTOL), (0.6, True, None)]
+            plan_with(solver, mu)
+        asked += [(mu, guesses, settings.settle) for mu, _, _, guesses, settings in solver.asked]
+    assert asked == [(1.0, 1, adaptive.INITIAL_SETTLE_RTOL), (0.6, 1, None)]
     assert adaptive.INITIAL_SETTLE_RTOL > 0
 
 
-def test_the_first_level_is_solved_from_one_guess_unless_it_fails(monkeypatch):
+def test_the_first_level_is_solved_from_one_guess_unless_it_fails():
     """Level 0 from the first starting guess; the others only when it gives no audited plan
     (and an error only when none does)."""
     calls: list[int] = []
@@ -591,23 +609,30 @@ def test_the_first_level_is_solved_from_one_guess_unless_it_fails(monkeypatch):
         def __init__(self, failing: int):
             self.failing = failing
 
-        def solve_family(self, task, family, intervals, guesses, **options):
+        def solve_family(self, task, family, intervals, guesses, settings, start, *, motors):
             calls.append(len(guesses))
             if len(calls) <= self.failing:
                 raise emtraj.InfeasibleTrajectoryError("no audited plan")
             return guesses
 
     guesses = [(1.0, None), (2.0, None), (3.0, None)]
-    assert adaptive._solve_level(Planner(0), None, None, 4, guesses, first=True) == guesses[:1]
+
+    def level(failing, first):
+        strategy = adaptive.AdaptivePlan(Planner(failing), None, None, AdaptiveOptions(),
+                                         SolveSettings(), ())
+        strategy.family, strategy.guesses = None, guesses
+        return strategy.solve_family(SolveSettings(), 4, first=first)
+
+    assert level(0, True) == guesses[:1]
     assert calls == [1]
     calls.clear()
-    assert adaptive._solve_level(Planner(1), None, None, 4, guesses, first=True) == guesses[1:]
+    assert level(1, True) == guesses[1:]
     assert calls == [1, 2]
     calls.clear()
     with pytest.raises(emtraj.InfeasibleTrajectoryError):
-        adaptive._solve_level(Planner(2), None, None, 4, guesses, first=True)
+        level(2, True)
     calls.clear()
-    assert adaptive._solve_level(Planner(0), None, None, 4, guesses, first=False) == guesses
+    assert level(0, False) == guesses
     assert calls == [3]
 
 
@@ -625,14 +650,14 @@ def test_the_rms_rows_join_the_next_level_once_they_reach_half_their_bound(scara
     rms = max(c.ratio for c in run.solution.audit.checks if c.over_the_move)
     assert not run.means and adaptive.MEANS_EAGER_RATIO < rms < 0.97
     finer = BSplineFamily(5, np.linspace(0.0, 1.0, 7), 2)
-    carried = adaptive._carried(planner, run, finer, 12)
-    assert carried["lazy_means"] is False
+    carried = adaptive.carried(planner, run, finer, 12)
+    assert carried.lazy_means is False
     with_means = planner.family_problem(finer, 12, means=True)
-    assert len(carried["multipliers"][0][1]) == with_means.blocks[-1].last
+    assert len(carried.start.multipliers[0][1]) == with_means.blocks[-1].last
     monkeypatch.setattr(adaptive, "MEANS_EAGER_RATIO", rms + 0.01)
-    carried = adaptive._carried(planner, run, finer, 12)
-    assert carried["lazy_means"] is True
-    assert len(carried["multipliers"][0][1]) == planner.family_problem(
+    carried = adaptive.carried(planner, run, finer, 12)
+    assert carried.lazy_means is True
+    assert len(carried.start.multipliers[0][1]) == planner.family_problem(
         finer, 12, means=False).blocks[-1].last
 
 
@@ -674,21 +699,15 @@ def test_the_second_stage_keeps_idle_joints_still():
     assert plan.feasible
 
 
-def test_at_mu_1_the_levels_leave_the_second_stage_its_share_of_the_budget(scara, monkeypatch):
+def test_at_mu_1_the_levels_leave_the_second_stage_its_share_of_the_budget(scara):
     """Every refined level stops at (1 - SECOND_STAGE_SHARE) of the time budget, the second
     stage at the budget's end: the whole plan ends within it."""
-    calls = []
-    original = Planner.solve_family
-
-    def spy(self, task, *args, deadline=None, **kwargs):
-        calls.append((task.mu, deadline))
-        return original(self, task, *args, deadline=deadline, **kwargs)
-
-    monkeypatch.setattr(Planner, "solve_family", spy)
+    solver = Scripted(planner_for(scara))
     budget = 30.0
     before = time.perf_counter()
-    plan = emtraj.plan(scara, *SCARA_TASK3, mu=1.0, time_budget=budget, max_segments=6)
+    plan = plan_with(solver, 1.0, time_budget=budget, max_segments=6)
     after = time.perf_counter()
+    calls = [(mu, settings.deadline) for mu, *_, settings in solver.asked]
     levels = [d for mu, d in calls if mu == 1.0 and d is not None]
     second = [d for mu, d in calls if mu == 0.0]
     assert levels and second and plan.metadata["second_stage"]["applied"]
