@@ -17,7 +17,8 @@ from problems import SCARA_TASK3
 from scipy.interpolate import BSpline, PPoly
 
 import emtraj
-from emtraj.cli.main import _family_text, main
+from emtraj.cli import main
+from emtraj.cli.plan import _family_text
 from emtraj.io import load_solution, write_json
 from emtraj.model.robot import load_robot
 from emtraj.planning import adaptive
@@ -154,7 +155,7 @@ def test_an_adaptive_plan_round_trips_through_json_bit_for_bit(adaptive_plan, tm
     path = write_json(adaptive_plan, tmp_path / "adaptive.json")
     doc = json.loads(path.read_text())
     family = doc["trajectory"]["family"]
-    assert doc["format_version"] == 3 and family["degree"] == 5
+    assert doc["format_version"] == 4 and family["degree"] == 5
     assert family["knot_vector"] == adaptive_plan.spline.knot_vector.tolist()
     loaded = load_solution(path)
     assert loaded.spline.key == adaptive_plan.spline.key

@@ -61,8 +61,11 @@ def test_audit_of_samples_reads_the_kinematics_only(scara_task3_plan):
     # the same samples as a mapping, and the trajectory itself on the same times
     mapping = {k: getattr(signals, k) for k in ("t", "q", "qd", "qdd", "qddd")}
     assert emtraj.audit_trajectory(plan.robot, mapping, mu=plan.mu) == audit
-    assert emtraj.audit_trajectory(plan.robot, plan, times=t) == audit
+    assert emtraj.audit_trajectory(plan.robot, plan, times=t, refine=False) == audit
     assert audit.n_points == len(t)
+    # on the trajectory itself the peaks between those times are refined: never lower
+    refined = emtraj.audit_trajectory(plan.robot, plan, times=t)
+    assert all(r.ratio >= c.ratio for r, c in zip(refined.checks, audit.checks, strict=True))
 
 
 def test_bad_samples_are_task_errors(scara):

@@ -54,7 +54,7 @@ def test_plan_summary_json_csv_and_json_files(capsys, tmp_path):
     assert table[-1, 0] == pytest.approx(summary["duration_s"], abs=1e-12)
     assert np.allclose(np.diff(table[:-1, 0]), 1e-3)
     np.testing.assert_allclose(table[0, [1, 7]], [0.0, math.radians(30)], atol=1e-12)
-    assert json.loads(js.read_text())["trajectory"]["duration"] == summary["duration_s"]
+    assert json.loads(js.read_text())["trajectory"]["duration_s"] == summary["duration_s"]
     # progress off a terminal: one plain line per stage (tests/test_progress.py)
     assert all(line.startswith("emtraj: ") for line in err.splitlines())
 
@@ -151,3 +151,28 @@ def test_the_console_script_fails_without_a_traceback(tmp_path):
     assert done.returncode == 2
     assert done.stderr.startswith("emtraj: error: --start: 'x' for joint 'joint2'"), done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_the_summary_and_the_solution_file_name_the_plans_facts_alike(capsys, tmp_path):
+    """One spelling (emtraj.io.keys): T_f, the spline, the solver times, the binding spans, the
+    friction flips and the time of a worst ratio have the same keys and values in both."""
+    js = tmp_path / "move.json"
+    code, out, err = run(capsys, "plan", SCARA, "--task", "3", "--segments", "3", "--quiet",
+                         "--summary-json", "--json", str(js))
+    assert code == 0, err
+    summary, doc = json.loads(out), json.loads(js.read_text())
+    trajectory = doc["trajectory"]
+    for key in ("duration_s", "spline", "segments", "mu", "cost", "energy"):
+        assert summary[key] == trajectory[key], key
+    assert summary["feasible"] is doc["audit"]["feasible"] is True
+    for key in ("solve_s", "build_s"):
+        assert summary[key] == doc["stats"][key], key
+    assert summary["binding"] == doc["binding"] and summary["binding"]
+    assert len(summary["friction_flips"]) == len(doc["audit"]["friction_flips"])
+    for flip, stored in zip(summary["friction_flips"], doc["audit"]["friction_flips"],
+                            strict=True):
+        assert flip == {key: stored[key] for key in flip}
+    checks = {(c["constraint"], c["joint"]): c for c in doc["audit"]["checks"]}
+    for name, worst in summary["worst_ratio"].items():
+        stored = checks[(name, worst["joint"])]
+        assert {key: stored[key] for key in worst} == worst, name

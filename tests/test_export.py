@@ -9,6 +9,7 @@ import pathlib
 import shutil
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import emtraj
@@ -136,12 +137,15 @@ def test_csv_header_columns_and_values(solution, tmp_path):
     expected = ["t"] + [
         f"{joint}.{q}" for joint in ("joint1", "joint2")
         for q in ("q", "qd", "qdd", "torque", "current", "voltage")
+    ] + [
+        f"{joint}.{q}" for joint in ("joint1", "joint2")
+        for q in ("current_lo", "current_hi", "voltage_lo", "voltage_hi")
     ]
     assert lines[0] == ",".join(expected)
     assert not any(line.startswith("#") for line in lines)
 
     data = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert data.shape == (len(lines) - 1, 1 + 6 * 2)
+    assert data.shape == (len(lines) - 1, 1 + 10 * 2)
     t = data[:, 0]
     assert t[0] == 0.0
     assert t[-1] == solution.duration  # exactly T_f
@@ -156,6 +160,48 @@ def test_csv_header_columns_and_values(solution, tmp_path):
             np.testing.assert_allclose(block[:, k], want, rtol=1e-12, atol=1e-12, err_msg=name)
 
 
+def test_the_csv_holds_the_certified_envelope_at_rest_and_one_current_moving(
+        solution, tmp_path):
+    """The CSV's current and voltage against numeric Pinocchio (no emtraj dynamics): moving,
+    I = (rnea + F_v q̇ + F_c sign(q̇)) / (N η K) and the envelope columns equal it; at rest
+    (t = 0 and T_f) the envelope is [with −F_c, with +F_c], 2 F_c / (N η K) wide, its voltage
+    R times that, and the audit's worst current is never below either end."""
+    path = write_csv(solution, tmp_path / "envelope.csv", rate_hz=1000.0)
+    header = path.read_text().splitlines()[0].split(",")
+    table = np.loadtxt(path, delimiter=",", skiprows=1)
+    named = {name: table[:, i] for i, name in enumerate(header)}
+    robot, motors = solution.robot, solution.motors
+    model, data = robot.model, robot.model.createData()
+    gear = motors.gear_ratio * motors.gear_efficiency * motors.torque_constant
+    rows = np.concatenate([[0, len(table) - 1],
+                           np.random.default_rng(3).choice(len(table) - 2, 40) + 1])
+    for row in rows:
+        t = float(named["t"][row])
+        s = solution.evaluate(t)
+        q, qd, qdd = s.q[0], s.qd[0], s.qdd[0]
+        rigid = pin.rnea(model, data, q, qd, qdd) + robot.viscous_friction * qd
+        for j, joint in enumerate(robot.joint_names):
+            col = {k: float(named[f"{joint}.{k}"][row])
+                   for k in ("current", "current_lo", "current_hi", "voltage", "voltage_lo",
+                             "voltage_hi")}
+            fc = robot.coulomb_friction[j]
+            if abs(qd[j]) > 1e-9:
+                want = (rigid[j] + fc * np.sign(qd[j])) / gear[j]
+                assert col["current"] == pytest.approx(want, rel=1e-9, abs=1e-9), (t, joint)
+                assert col["current_lo"] == col["current"] == col["current_hi"]
+                assert col["voltage_lo"] == col["voltage"] == col["voltage_hi"]
+            else:
+                assert col["current_lo"] == pytest.approx((rigid[j] - fc) / gear[j], abs=1e-9)
+                assert col["current_hi"] == pytest.approx((rigid[j] + fc) / gear[j], abs=1e-9)
+                width = col["current_hi"] - col["current_lo"]
+                assert width == pytest.approx(2 * fc / gear[j], rel=1e-9)
+                assert col["voltage_hi"] - col["voltage_lo"] == pytest.approx(
+                    motors.resistance[j] * width, rel=1e-9)
+                worst = solution.audit.worst("current").ratio
+                assert max(abs(col["current_lo"]), abs(col["current_hi"])) <= (
+                    worst * motors.current_limit[j] * (1 + 1e-12))
+
+
 def test_csv_values_are_exact_and_readable_by_names(solution, tmp_path):
     path = solution.to_csv(tmp_path / "task1.csv", rate_hz=50.0)
     samples = solution.sample(50.0)
@@ -164,14 +210,14 @@ def test_csv_values_are_exact_and_readable_by_names(solution, tmp_path):
     assert np.array_equal(data[:, 1], samples.q[:, 0])  # repr-exact floats
     assert np.array_equal(data[:, 12], samples.voltage[:, 1])
     named = np.genfromtxt(path, delimiter=",", names=True)
-    assert len(named.dtype.names) == 13
+    assert len(named.dtype.names) == 21
     assert np.array_equal(named["t"], samples.t)
 
 
 def test_csv_of_a_prismatic_and_continuous_robot(turntable, tmp_path):
     sol = hand_made_solution(turntable)
     data = np.loadtxt(write_csv(sol, tmp_path / "x.csv", 100.0), delimiter=",", skiprows=1)
-    assert data.shape == (len(sol.sample(100.0).t), 13)
+    assert data.shape == (len(sol.sample(100.0).t), 21)
     header = (tmp_path / "x.csv").read_text().splitlines()[0]
     assert header.startswith("t,turn.q,turn.qd,") and "slide.torque" in header
 
@@ -207,7 +253,7 @@ def test_json_document_holds_everything(solution, tmp_path):
         raise AssertionError(f"non-standard JSON constant {name}")
 
     doc = json.loads(text, parse_constant=no_constants)
-    assert doc["format"] == "emtraj-solution" and doc["format_version"] == 3
+    assert doc["format"] == "emtraj-solution" and doc["format_version"] == 4
     assert doc["trajectory"]["family"] is None  # a paper family: kind and knots say it all
     assert doc["robot"]["friction"] == {"model": "exact", "smoothing": 0.05, "rest_band": 0.01,
                                         "flip": "excluded"}
@@ -219,9 +265,9 @@ def test_json_document_holds_everything(solution, tmp_path):
     assert set(doc["motors"]) == set(solution.motors.names())
     assert doc["motors"]["voltage_limit"] == [40.0, 17.18]
     traj = doc["trajectory"]
-    assert traj["duration"] == solution.duration and traj["cost"] == solution.cost
+    assert traj["duration_s"] == solution.duration and traj["cost"] == solution.cost
     assert traj["waypoints"] == solution.waypoints.tolist()
-    assert traj["spline_kind"] == "quintic" and traj["mu"] == 0.6
+    assert traj["spline"] == "quintic" and traj["mu"] == 0.6
     assert len(doc["audit"]["checks"]) == len(solution.audit.checks) == 12
     assert doc["stats"]["iterations"] == solution.stats.iterations
     assert doc["metadata"] == solution.metadata
@@ -289,6 +335,70 @@ def test_a_format_1_file_meant_the_smooth_model(turntable, tmp_path):
     assert loaded.robot.friction == emtraj.FrictionModel("smooth", smoothing=0.07)
     assert loaded.audit.flips == ()
     assert_same_samples(loaded.sample(200.0), sol.sample(200.0))
+
+
+#: A plan of the shipped SCARA written by emtraj 0.1.0 in format 3, before the keys of
+#: emtraj.io.keys (``duration``, ``time``, ``t_start``, ``solve_time``, ``spline_kind``, ...).
+#: Written by ``emtraj.plan(robot, [0.0, 0.5], [0.8, -0.2], segments=3).to_json(...)``; write it
+#: again if the SCARA's URDF or motor table change (its fingerprint is in the file).
+FORMAT_3_FILE = pathlib.Path(__file__).resolve().parent / "data" / "scara_format3.json"
+
+
+def test_a_format_3_file_with_the_old_keys_still_loads(tmp_path):
+    old = json.loads(FORMAT_3_FILE.read_text())
+    assert old["format_version"] == 3 and "duration" in old["trajectory"]
+    assert "t_start" in old["binding"][0] and "flip_time" in old["audit"]["friction_flips"][0]
+    robot = load_robot(SCARA_DIR)
+    loaded = load_solution(FORMAT_3_FILE, robot=robot)
+    assert loaded.duration == old["trajectory"]["duration"]
+    assert loaded.spline_kind == old["trajectory"]["spline_kind"] == "quintic"
+    assert loaded.stats.solve_time == old["stats"]["solve_time"]
+    assert loaded.stats.build_time == old["stats"]["build_time"]
+    assert [(b.t_start, b.t_end) for b in loaded.binding] == [
+        (b["t_start"], b["t_end"]) for b in old["binding"]]
+    # its stored audit (of its samples) was read and checked: a ratio changed is refused; the
+    # plan loads with the certificate of every instant in its place
+    assert loaded.audit == emtraj.audit_trajectory(robot, loaded)
+    tampered = json.loads(FORMAT_3_FILE.read_text())
+    tampered["audit"]["checks"][4]["ratio"] *= 0.99
+    (tmp_path / "tampered.json").write_text(json.dumps(tampered))
+    with pytest.raises(SolutionFileError, match="the stored audit says"):
+        load_solution(tmp_path / "tampered.json", robot=robot)
+    # written again: the current format and keys, the same plan
+    new = json.loads(write_json(loaded, tmp_path / "again.json").read_text())
+    assert new["format_version"] == export.FORMAT_VERSION
+    assert new["trajectory"]["duration_s"] == old["trajectory"]["duration"]
+    assert new["trajectory"]["spline"] == "quintic" and "spline_kind" not in new["trajectory"]
+    assert new["stats"]["solve_s"] == old["stats"]["solve_time"]
+    assert [b["t_start_s"] for b in new["binding"]] == [b["t_start"] for b in old["binding"]]
+    assert set(new["audit"]["friction_flips"][0]) == {
+        "joint", "time_s", "delta_current_A", "flip_time_s", "voltage_headroom_V"}
+    again = load_solution(tmp_path / "again.json", robot=robot)
+    assert again.audit == loaded.audit and again.binding == loaded.binding
+
+
+def test_every_renamed_key_is_read_in_its_old_spelling(solution, tmp_path):
+    """A file of the current format with every key of emtraj.io.keys.LEGACY spelled the old way
+    (as format 3 wrote them) loads to the same plan."""
+    from emtraj.io.keys import LEGACY
+
+    doc = json.loads(write_json(solution, tmp_path / "new.json").read_text())
+
+    def old_spelling(node):
+        if isinstance(node, dict):
+            return {LEGACY.get(k, k): old_spelling(v) for k, v in node.items()}
+        if isinstance(node, list):
+            return [old_spelling(v) for v in node]
+        return node
+
+    renamed = old_spelling(doc)
+    assert "duration" in renamed["trajectory"] and "solve_time" in renamed["stats"]
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(renamed))
+    loaded = load_solution(path, robot=solution.robot)
+    assert loaded.audit == solution.audit and loaded.binding == solution.binding
+    assert dataclasses.asdict(loaded.stats) == dataclasses.asdict(solution.stats)
+    assert loaded.duration == solution.duration and loaded.spline_kind == solution.spline_kind
 
 
 def test_a_bad_friction_model_in_a_file_is_named(turntable, tmp_path):

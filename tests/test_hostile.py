@@ -29,7 +29,7 @@ MOTORS = (SCARA / "motors.toml").read_text()
 
 
 def emtraj_cli(*argv, cwd=None, timeout=120):
-    """Run ``python -m emtraj.cli.main`` in a subprocess: (exit status, stdout, stderr)."""
+    """Run ``python -m emtraj.cli`` in a subprocess: (exit status, stdout, stderr)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), EMTRAJ_JIT="0")
     done = subprocess.run([sys.executable, "-m", "emtraj.cli", *map(str, argv)], cwd=cwd,
                           env=env, capture_output=True, text=True, timeout=timeout)
@@ -189,9 +189,9 @@ def edited(tmp_path, document, edit):
      "file gives"),
     (lambda d: d["trajectory"]["waypoints"][2].__setitem__(1, "nan"),
      "key 'trajectory.waypoints': waypoint 2 of joint 'joint2' is nan"),
-    (lambda d: d["trajectory"].__setitem__("duration", -1.0),
-     "key 'trajectory.duration': got -1.0, expected a transfer time in \\(0, 3600\\] s"),
-    (lambda d: d["trajectory"].__setitem__("duration", 1e9), "got 1000000000.0"),
+    (lambda d: d["trajectory"].__setitem__("duration_s", -1.0),
+     "key 'trajectory.duration_s': got -1.0, expected a transfer time in \\(0, 3600\\] s"),
+    (lambda d: d["trajectory"].__setitem__("duration_s", 1e9), "got 1000000000.0"),
     (lambda d: d["trajectory"].__setitem__("mu", "nan"), "key 'trajectory.mu': got nan"),
     (lambda d: d["motors"]["current_limit"].__setitem__(0, -5.0),
      "key 'motors.current_limit': joint 'joint1' has -5.0"),
@@ -423,3 +423,108 @@ def test_a_zero_urdf_velocity_is_shown_as_none(cli, tmp_path):
     assert code == 0, err
     row = next(line for line in out.splitlines() if line.startswith("joint2"))
     assert "none" in row and "inf" not in row
+
+
+# -- 8. hostile trajectory files and solution numbers (issue 32) ---------------------------------
+
+
+HEADER = "t,joint1.q,joint2.q\n"
+
+#: CSV text -> the fragments the one error line must hold (besides the file's name).
+HOSTILE_CSVS = {
+    "nan_cell": (HEADER + "0,0,0\n0.1,nan,0\n0.2,1,0\n",
+                 ["column 'joint1.q'", "non-finite value nan", "row 3"]),
+    "infinite_time": (HEADER + "0,0,0\n-inf,0,0\n", ["column 't'", "non-finite value -inf"]),
+    "repeated_time": (HEADER + "0,0,0\n0.1,0,0\n0.1,1,0\n",
+                      ["not strictly increasing", "row 4 at 0.1 s repeats the time of row 3"]),
+    "decreasing_time": (HEADER + "0,0,0\n0.2,0,0\n0.1,1,0\n",
+                        ["not strictly increasing", "row 4 at 0.1 s comes before row 3"]),
+    "unknown_joint": ("t,joint1.q,elbow.q\n0,0,0\n0.1,1,0\n",
+                      ["joint 'elbow'", "joints are joint1, joint2"]),
+    "not_a_number": (HEADER + "0,0,0\n0.1,abc,0\n", ["row 3, column 'joint1.q'", "'abc'"]),
+    "empty_cell": (HEADER + "0,0,0\n0.1,,0\n", ["row 3, column 'joint1.q'", "''"]),
+    "underscore": (HEADER + "0,0,0\n0.1,1_0,0\n", ["row 3, column 'joint1.q'", "'1_0'"]),
+    "repeated_column": ("t,joint1.q,joint2.q,joint1.q\n0,0,0,0\n", ["'joint1.q' appears twice"]),
+    "short_row": (HEADER + "0,0,0\n0.1,0\n", ["row 3 has 2 fields, the header has 3"]),
+    "huge_field": (HEADER + '0,0,"' + "9" * 200_000 + '"\n', ["row 2", "not a CSV row"]),
+    "no_samples": (HEADER, ["0 sample(s)"]),
+}
+
+
+def hostile_run(cli, command, outputs, trajectory):
+    """``emtraj audit|simulate SCARA trajectory`` with outputs into ``outputs``."""
+    files = (["--plot", outputs / "plot.png"] if command == "audit" else
+             ["--csv", outputs / "move.csv", "--plot", outputs / "plot.png"])
+    return cli(command, SCARA, trajectory, "--quiet", *files)
+
+
+@pytest.mark.parametrize("command", ["audit", "simulate"])
+@pytest.mark.parametrize("case", sorted(HOSTILE_CSVS))
+def test_a_hostile_trajectory_csv_is_one_line_naming_the_row_or_column(
+        cli, tmp_path, outputs, command, case):
+    text, names = HOSTILE_CSVS[case]
+    path = tmp_path / "hostile.csv"
+    path.write_text(text)
+    before = snapshot(outputs)
+    refused(hostile_run(cli, command, outputs, path), 2, str(path), *names)
+    assert snapshot(outputs) == before
+
+
+@pytest.mark.parametrize("command", ["audit", "simulate"])
+def test_a_latin1_trajectory_csv_is_refused_with_the_offset(cli, tmp_path, outputs, command):
+    path = tmp_path / "latin1.csv"
+    path.write_bytes(b"t,joint1.q,joint2.q\n0,0,0\n# \xe9\n")
+    refused(hostile_run(cli, command, outputs, path), 2, str(path), "not UTF-8",
+            "byte 0xe9")
+
+
+@pytest.mark.parametrize("command", ["audit", "simulate"])
+def test_a_million_rows_are_refused_in_bounded_time(cli, tmp_path, outputs, command):
+    from emtraj.io.sampled import MAX_TRAJECTORY_ROWS
+
+    path = tmp_path / "million.csv"
+    path.write_text(HEADER + "".join(f"{i * 1e-4:.4f},0,0\n" for i in range(1_000_000)))
+    before = snapshot(outputs)
+    started = time.perf_counter()
+    refused(hostile_run(cli, command, outputs, path), 2, str(path),
+            f"more than {MAX_TRAJECTORY_ROWS} samples")
+    assert time.perf_counter() - started < 20
+    assert snapshot(outputs) == before
+
+
+HUGE = 10**400
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda d: d["trajectory"]["waypoints"][1].__setitem__(0, HUGE),
+     "key 'trajectory.waypoints[1][0]': got an integer of 401 digits"),
+    (lambda d: d["trajectory"].__setitem__("duration_s", HUGE), "key 'trajectory.duration_s'"),
+    (lambda d: d["trajectory"].__setitem__("segments", HUGE), "key 'trajectory.segments'"),
+    (lambda d: d.__setitem__("format_version", HUGE), "key 'format_version'"),
+    (lambda d: d["audit"].__setitem__("n_points", HUGE), "key 'audit.n_points'"),
+    (lambda d: d["audit"]["checks"][0].__setitem__("ratio", HUGE),
+     "key 'audit.checks[0].ratio'"),
+    (lambda d: d["motors"]["gear_ratio"].__setitem__(0, HUGE), "key 'motors.gear_ratio[0]'"),
+    (lambda d: d["limits"]["lower"].__setitem__(0, True), "key 'limits.lower[0]': got True"),
+    (lambda d: d["stats"].__setitem__("iterations", HUGE), "key 'stats.iterations'"),
+    (lambda d: d["metadata"].__setitem__("x", [HUGE]), "key 'metadata.x[0]'"),
+    (lambda d: d["trajectory"].__setitem__("mu", float("nan")),
+     "key 'trajectory.mu': got nan"),  # a JSON NaN, not the string "nan" emtraj writes
+], ids=["waypoint", "duration", "segments", "format_version", "n_points", "ratio",
+        "gear_ratio", "boolean_limit", "iterations", "metadata", "json_nan"])
+def test_every_number_of_a_solution_file_is_read_strictly(tmp_path, saved_plan, edit, key):
+    robot, document = saved_plan
+    path = edited(tmp_path, document, edit)
+    with pytest.raises(SolutionFileError, match=f"^{re.escape(str(path))}: {re.escape(key)}"):
+        emtraj.load_solution(path, robot=robot)
+
+
+def test_a_400_digit_waypoint_is_exit_2_naming_the_file_and_key(cli, tmp_path, saved_plan,
+                                                                 outputs):
+    _, document = saved_plan
+    path = edited(tmp_path, document,
+                  lambda d: d["trajectory"]["waypoints"][1].__setitem__(0, HUGE))
+    before = snapshot(outputs)
+    refused(hostile_run(cli, "simulate", outputs, path), 2, str(path),
+            "key 'trajectory.waypoints[1][0]'", "an integer of 401 digits")
+    assert snapshot(outputs) == before

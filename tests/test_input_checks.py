@@ -20,7 +20,7 @@ from emtraj.support.inputs import (
     read_text,
     toml_depth,
 )
-from emtraj.support.parsing import check_number, parse_float, parse_int
+from emtraj.support.parsing import check_integer, check_number, parse_float, parse_int
 
 
 class Refused(Exception):
@@ -57,6 +57,33 @@ def test_parsed_numbers_huge_integers_booleans_and_nan_are_refused():
         with pytest.raises(Refused, match="^field: "):
             check_number(value, "field", Refused)
     assert check_number(3, "field", Refused) == 3.0
+
+
+def test_messages_name_the_quantity_and_a_one_sided_range():
+    with pytest.raises(Refused, match=r"^bandwidth: got 0.0, expected a bandwidth > 0 Hz$"):
+        check_number(0, "bandwidth", Refused, low=0.0, low_open=True, unit="Hz",
+                     expected="a bandwidth")
+    with pytest.raises(Refused, match=r"^payload: got 'x', expected a mass >= 0 kg$"):
+        check_number("x", "payload", Refused, low=0.0, unit="kg", expected="a mass")
+    with pytest.raises(Refused, match=r"^got nan, expected a width > 0 rad/s$"):
+        check_number(float("nan"), "", Refused, low=0.0, low_open=True, unit="rad/s",
+                     expected="a width")  # the error names the field itself
+    with pytest.raises(Refused, match=r"got 1.0, expected a fraction in \(0, 1\)$"):
+        check_number(1.0, "--x", Refused, low=0.0, high=1.0, low_open=True, high_open=True,
+                     expected="a fraction")
+    with pytest.raises(Refused, match=r"got 1e\+200, beyond the largest magnitude accepted \("):
+        check_number(1e200, "--x", Refused)
+    with pytest.raises(Refused, match=r"^--x: got 0.0, expected a number > 0 Hz$"):
+        check_number(0, "--x", Refused, low=0.0, low_open=True, unit="Hz")
+
+
+def test_parsed_integers_are_bounded_without_printing_400_digits():
+    assert check_integer(3, "key 'n'", Refused, low=0, high=9) == 3
+    for value, got in ((True, "True"), (2.0, "2.0"), (10, "10"),
+                       (10**400, "an integer of 401 digits")):
+        expected = rf"^key 'n': got {got}, expected an integer in \[0, 9\]$"
+        with pytest.raises(Refused, match=expected):
+            check_integer(value, "key 'n'", Refused, low=0, high=9)
 
 
 def test_integers_are_decimal_and_bounded():

@@ -1,26 +1,24 @@
 """The dense audit: every constraint of eq. (14) re-checked on a trajectory, after the solve.
 
-The optimiser imposes the constraints on its grid only. :func:`audit_trajectory` evaluates them
-on any sampled trajectory: for a plan, on a grid at least 20 times finer plus, in closed form,
-every extremum of the polynomial position and velocity of each segment
+The optimiser imposes the constraints on its grid only. :func:`audit_trajectory` evaluates them on
+any sampled trajectory: for a plan, on a grid at least 20 times finer plus, in closed form, every
+extremum of the polynomial position and velocity of each segment
 (:func:`~emtraj.splines.grids.audit_grid`); for any other trajectory (a TOPP-RA result, a
-reference), on
-its samples or on a uniform grid. It integrates the RMS current and the energy term of eq. (12)
-with the trapezoidal rule. A trajectory is feasible when every ratio to its limit is at most
-1 + :data:`FEASIBILITY_TOLERANCE`.
+reference), on its samples or on a uniform grid. It integrates the RMS current and the energy term
+of eq. (12) with the trapezoidal rule. A trajectory is feasible when every ratio to its limit is at
+most 1 + :data:`FEASIBILITY_TOLERANCE`.
 
 The audit always evaluates the **exact** friction model (:mod:`emtraj.model.friction`), whatever
-model
-the plan was made with: F_c·sign(q̇) while moving, every value in [−F_c, F_c] at rest (t = 0,
-T_f, a stop), so the current and voltage are checked at both extremes there. The current step
-of a friction flip at a velocity reversal is excluded from dI/dt (eqs. 14d, 14e); the audit
-lists every reversal (:class:`FrictionFlip`) with its step and the time the drive needs for it.
+model the plan was made with: F_c·sign(q̇) while moving, every value in [−F_c, F_c] at rest (t = 0,
+T_f, a stop), so the current and voltage are checked at both extremes there. The current step of a
+friction flip at a velocity reversal is excluded from dI/dt (eqs. 14d, 14e); the audit lists every
+reversal (:class:`FrictionFlip`) with its step and the time the drive needs for it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,12 +34,17 @@ from ..model.signals import Signals, evaluate_signals
 from ..ocp import electrical_energy, objective
 from ..splines.grids import audit_grid, trapezoid_weights
 from ..splines.polynomial import Spline
+from .peaks import refined_peaks
 
 #: Uniform audit points of a trajectory that names no audit times of its own.
 AUDIT_POINTS = 2001
 
 #: The kinematic signals an audit reads from a trajectory's samples.
 KINEMATICS = ("q", "qd", "qdd", "qddd")
+
+#: Kinematics at any times t [s] (n,): [q, q̇, q̈, q⃛], each (n, n_joints); what the audit
+#: refines the peaks between its samples on (:mod:`.peaks`).
+KinematicsAt = Callable[[np.ndarray], Sequence[np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -187,12 +190,36 @@ def sampled_kinematics(trajectory: Any, times: Any = None, points: int = AUDIT_P
     return t, kinematics
 
 
+def spline_evaluator(spline: Spline, waypoints: np.ndarray, duration: float) -> KinematicsAt:
+    """q, q̇, q̈, q⃛ of a spline plan (control points ``waypoints``, T_f ``duration`` [s]) at
+    any times: what the audit of a plan refines its peaks on.
+    """
+    def kinematics(t: np.ndarray) -> list[np.ndarray]:
+        return [spline.evaluate(waypoints, duration, t, k) for k in range(len(KINEMATICS))]
+    return kinematics
+
+
+def trajectory_evaluator(trajectory: Any) -> KinematicsAt | None:
+    """The analytic kinematics of a time-indexed trajectory: a plan's spline, else its
+    ``evaluate(t)``; None for samples.
+    """
+    spline, waypoints = getattr(trajectory, "spline", None), getattr(trajectory, "waypoints", None)
+    if isinstance(spline, Spline) and waypoints is not None:
+        return spline_evaluator(spline, np.asarray(waypoints), float(trajectory.duration))
+    if not (hasattr(trajectory, "evaluate") and hasattr(trajectory, "duration")):
+        return None
+
+    def kinematics(t: np.ndarray) -> list[np.ndarray]:
+        sampled = trajectory.evaluate(t)
+        return [np.atleast_2d(np.asarray(_field(sampled, k), dtype=float)) for k in KINEMATICS]
+    return kinematics
+
+
 def spline_kinematics(spline: Spline, waypoints: np.ndarray, duration: float,
                       optimiser_points: int) -> dict[str, np.ndarray]:
-    """The samples ``t`` [s], q, q̇, q̈ and q⃛ of a spline plan (control points
-    ``waypoints``, T_f ``duration`` [s]) on its dense audit grid
-    (:func:`~emtraj.splines.grids.audit_grid`
-    of an optimiser grid of ``optimiser_points``), as :func:`audit_trajectory` takes them.
+    """The samples ``t`` [s], q, q̇, q̈ and q⃛ of a spline plan (control points ``waypoints``, T_f
+    ``duration`` [s]) on its dense audit grid (:func:`~emtraj.splines.grids.audit_grid` of an
+    optimiser grid of ``optimiser_points``), as :func:`audit_trajectory` takes them.
     """
     t = audit_grid(spline, waypoints, optimiser_points) * duration
     return {"t": t} | {name: spline.evaluate(waypoints, duration, t, k)
@@ -240,17 +267,19 @@ def audit_trajectory(
     times: Any = None,
     points: int = AUDIT_POINTS,
     friction: FrictionModel = EXACT,
+    between: KinematicsAt | None = None,
+    refine: bool = True,
 ) -> Audit:
     """Check every constraint on a sampled trajectory; the same :class:`Audit` a plan gets.
 
     Args:
         robot: The robot that moves.
         trajectory: Either samples (a :class:`~emtraj.model.signals.Signals`, a mapping or any
-        object
-            with ``t`` [s] and ``q``, ``qd``, ``qdd``, ``qddd`` of shape (n_times, n_joints)), or
-            a time-indexed trajectory with ``duration`` [s] and ``evaluate(t)`` returning such
-            samples (an :class:`emtraj.Solution`, a reference). A Solution is audited on its own
-            dense audit grid, so ``audit_trajectory(s.robot, s)`` reproduces ``s.audit``.
+            object with ``t`` [s] and ``q``, ``qd``, ``qdd``, ``qddd`` of shape
+            (n_times, n_joints)), or a time-indexed trajectory with ``duration`` [s] and
+            ``evaluate(t)`` returning such samples (an :class:`emtraj.Solution`, a reference).
+            A Solution is audited on its own dense audit grid, so
+            ``audit_trajectory(s.robot, s)`` reproduces ``s.audit``.
         motors: The motor data (default: the trajectory's ``motors``, else the robot's).
         constraints: The constraint objects (default: the trajectory's ``constraints``, else
             eq. 14's).
@@ -259,6 +288,10 @@ def audit_trajectory(
         points: Uniform times of a time-indexed trajectory without ``audit_times()``.
         friction: The friction model to check under: the exact one (the default, and what
             feasibility means); the smooth one only to compare with plans of the former model.
+        between: The trajectory's kinematics at any time, to refine every peak between the
+            samples (:mod:`.peaks`; default: a plan's spline or a trajectory's ``evaluate``,
+            none for samples): the worst ratios are then those of every instant.
+        refine: False: the worst ratios of the samples alone (to compare samplings).
 
     Returns:
         The worst ratio to every limit per constraint and joint under the exact friction model
@@ -275,21 +308,43 @@ def audit_trajectory(
     samples = trajectory_samples(robot, trajectory, motors, times=times, points=points,
                                  friction=friction)
     t = np.asarray(samples.signals.t, dtype=float)
+    if between is None and refine:
+        between = trajectory_evaluator(trajectory)
+    families = constraint_ratios(samples, constraints)
+    pointwise = [f for f in families if not f.constraint.over_the_move]
+    if between is None or not refine:
+        peaks = [(f.ratio.max(axis=0), t[np.argmax(f.ratio, axis=0)]) for f in pointwise]
+    else:
+        peaks = refined_peaks(t, [f.ratio for f in pointwise],
+                              _ratios_at(robot, motors, samples, pointwise, between, friction))
+    found = dict(zip((id(f) for f in pointwise), peaks, strict=True))
     checks = []
-    for family in constraint_ratios(samples, constraints):
+    for family in families:
         c = family.constraint
+        peak, when = found.get(id(family), (family.ratio[0], np.full(family.ratio.shape[1],
+                                                                      t[-1])))
         for j in np.flatnonzero(family.applies):
-            k = int(np.argmax(family.ratio[:, j]))
             checks.append(LimitCheck(
                 constraint=c.name, equation=c.equation, joint=robot.joint_names[j],
-                ratio=float(family.ratio[k, j]),
-                time=float(t[-1] if c.over_the_move else t[k]), over_the_move=c.over_the_move,
+                ratio=float(peak[j]), time=float(when[j]), over_the_move=c.over_the_move,
                 tolerance=float(c.tolerance),
             ))
     energy = float(electrical_energy(samples))
     cost = float(objective(mu, samples.duration, energy))
     flips = friction_flips(robot, motors, samples.signals)
     return Audit(checks=tuple(checks), n_points=len(t), cost=cost, energy=energy, flips=flips)
+
+
+def _ratios_at(robot: Robot, motors: MotorParameters, samples: Samples,
+               families: Sequence[ConstraintRatios], between: KinematicsAt,
+               friction: FrictionModel) -> Callable[[np.ndarray], list[np.ndarray]]:
+    """|ratio| of each pointwise constraint at any times, on the analytic kinematics."""
+    def ratios_at(t: np.ndarray) -> list[np.ndarray]:
+        signals = evaluate_signals(robot, motors, t, *between(t), friction=friction)
+        at = Samples(signals=signals, duration=samples.duration, weights=np.zeros(len(t)),
+                     lower=samples.lower, upper=samples.upper, motors=motors)
+        return [np.abs(np.asarray(f.constraint.ratio(at), dtype=float)) for f in families]
+    return ratios_at
 
 
 def friction_flips(

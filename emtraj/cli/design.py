@@ -21,6 +21,7 @@ from ..design.tasks import load_tasks
 from ..drives.catalog import load_catalog
 from ..model.robot import load_robot
 from ..support.parsing import decimal_option, integer_option
+from .common import add_command
 
 EXAMPLE = (
     "examples:\n"
@@ -31,8 +32,15 @@ EXAMPLE = (
     "      --vary gear_ratio=1:4:4 --out sweep.csv --workers 2\n"
     "  emtraj design ur5 --tasks ur5_tasks.toml --catalog emtraj/drives/catalogs \\\n"
     "      --joints shoulder_lift_joint,elbow_joint --scheduler tcp://10.0.0.5:8786\n"
-    "a rerun with the same --out skips the rows already written"
+    "a rerun with the same --out skips the rows already written (after a worker or the Dask\n"
+    "scheduler was lost too: exit status 1); a second run into an --out in use refuses (exit 2)"
 )
+
+
+def register(commands) -> None:
+    """Add the ``design`` subcommand to the ``emtraj`` parser's subcommands."""
+    add_arguments(add_command(commands, "design", "motor-sizing study: plan every task for "
+                              "every candidate drive", EXAMPLE))
 
 
 def add_arguments(sub: argparse.ArgumentParser) -> None:
@@ -64,7 +72,8 @@ def add_arguments(sub: argparse.ArgumentParser) -> None:
                      help="longest transfer time per task [s] (default 10)")
     sub.add_argument("--objective", default="cycle_time",
                      help="cycle_time (default), cost, drive_mass or an output column")
-    sub.add_argument("--out", default="study.csv", help="output CSV (default study.csv)")
+    sub.add_argument("--out", default="study.csv", help="output CSV (default study.csv), "
+                     "resumable; locked by OUT.lock while a run writes it")
     sub.add_argument("--workers", type=integer_option,
                      help="local worker processes (default: all cores)")
     sub.add_argument("--warm-start", dest="warm_start", default="nearest", choices=WARM_STARTS,
@@ -89,7 +98,10 @@ def _patterns(text: str) -> tuple[str, ...]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the study the options describe; 0 when a feasible candidate was found, else 1."""
+    """Run the study the options describe; 0 when a feasible candidate was found, 1 when none
+    was or the study was broken off (a worker died, the scheduler was lost: the rerun resumes),
+    2 for bad input or an --out another run is writing (see :mod:`emtraj.design.output`).
+    """
     for option in ("pareto", "operating_plot"):
         value = getattr(args, option)
         if value and not value.lower().endswith((".png", ".svg")):

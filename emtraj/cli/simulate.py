@@ -24,6 +24,7 @@ from ..simulation.simulate import (
     DEFAULT_DURATION_AFTER_S,
     simulate,
 )
+from ..support.parsing import decimal_option
 
 EXAMPLE = (
     "examples:\n"
@@ -49,23 +50,24 @@ def register(commands) -> None:
     sub.add_argument("robot", help="robot folder, URDF path or example-robot-data:NAME")
     sub.add_argument("trajectory", help="plan JSON (emtraj plan --json) or trajectory CSV")
     sub.add_argument("--motors", help="motor table (TOML) to use instead of the folder's")
-    sub.add_argument("--rate", type=float, default=DEFAULT_CONTROLLER_RATE_HZ,
+    sub.add_argument("--rate", type=decimal_option, default=DEFAULT_CONTROLLER_RATE_HZ,
                      help=f"controller rate [Hz] (default {DEFAULT_CONTROLLER_RATE_HZ:g})")
-    sub.add_argument("--bandwidth", type=float, default=DEFAULT_BANDWIDTH_HZ,
+    sub.add_argument("--bandwidth", type=decimal_option, default=DEFAULT_BANDWIDTH_HZ,
                      help="position-loop bandwidth [Hz]: poles at -2π·f, critical damping "
                      f"(default {DEFAULT_BANDWIDTH_HZ:g})")
-    sub.add_argument("--current-bandwidth", type=float, default=DEFAULT_CURRENT_LOOP_BANDWIDTH_HZ,
+    sub.add_argument("--current-bandwidth", type=decimal_option,
+                     default=DEFAULT_CURRENT_LOOP_BANDWIDTH_HZ,
                      help="amplifier current-loop bandwidth [Hz] "
                      f"(default {DEFAULT_CURRENT_LOOP_BANDWIDTH_HZ:g})")
-    sub.add_argument("--inertia-scale", type=float, default=1.0,
+    sub.add_argument("--inertia-scale", type=decimal_option, default=1.0,
                      help="the controller's inertial parameters x this factor (default 1)")
-    sub.add_argument("--payload", type=float, default=0.0,
+    sub.add_argument("--payload", type=decimal_option, default=0.0,
                      help="payload [kg] at the tool frame, unknown to the controller")
     sub.add_argument("--payload-frame", help="frame carrying the payload (default: the last)")
-    sub.add_argument("--after", type=float, default=DEFAULT_DURATION_AFTER_S,
+    sub.add_argument("--after", type=decimal_option, default=DEFAULT_DURATION_AFTER_S,
                      help=f"time simulated after T_f [s] (default {DEFAULT_DURATION_AFTER_S:g})")
     sub.add_argument("--no-integral", action="store_true", help="PD instead of PID")
-    sub.add_argument("--step", type=float,
+    sub.add_argument("--step", type=decimal_option,
                      help="RK4 step [s] (default: min(L/R)/20, at most 0.5/ω_i, a whole fraction "
                      "of the controller period)")
     sub.add_argument("--csv", help="write the simulated signals (1 kHz) to this CSV file")

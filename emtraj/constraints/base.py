@@ -31,9 +31,8 @@ class Samples:
     """The signals of a trajectory on a time grid, with what the ratios to limits read.
 
     The signals (:class:`~emtraj.model.signals.Signals`) are matrices ``(n_points, n_joints)``:
-    NumPy
-    numbers for the audit, CasADi expressions inside the NLP. ``weights`` (n_points,) integrate
-    over normalised time: ∫₀ᵀ f dt ≈ duration · (weights @ f).
+    NumPy numbers for the audit, CasADi expressions inside the NLP. ``weights`` (n_points,)
+    integrate over normalised time: ∫₀ᵀ f dt ≈ duration · (weights @ f).
     """
 
     signals: Signals

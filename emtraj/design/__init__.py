@@ -3,8 +3,9 @@ cycle over a set of tasks (issue 11).
 
 The pieces, one module each: :mod:`.tasks` (the moves), :mod:`.candidates` (the drives to try),
 :mod:`.screening` (necessary conditions checked before solving), :mod:`.evaluate` (what a worker
-runs), :mod:`.study` (scheduling, streaming and resuming), :mod:`.output` (the CSV file) and
-:mod:`.results` (ranking, Pareto front, summary, plots).
+runs), :mod:`.study` (scheduling, streaming, resuming, and a worker or scheduler lost),
+:mod:`.output` (the CSV file and its lock) and :mod:`.results` (ranking, Pareto front, summary,
+plots).
 """
 
 from .candidates import (
@@ -17,7 +18,7 @@ from .candidates import (
     parse_vary,
     vary_candidates,
 )
-from .errors import StudyError
+from .errors import StudyError, StudyIncompleteError
 from .evaluate import Evaluation, StudySpec, TaskOutcome, evaluate, planner_for_drives
 from .results import StudyResult, pareto_front, plot_operating_points
 from .screening import potential_energy_change, screen
@@ -31,6 +32,7 @@ __all__ = [
     "Evaluation",
     "Study",
     "StudyError",
+    "StudyIncompleteError",
     "StudyResult",
     "StudySpec",
     "TaskOutcome",

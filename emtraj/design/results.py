@@ -80,14 +80,21 @@ def row_of(evaluation: Evaluation, candidate: Candidate, joints: Sequence[str],
 
 
 def to_text(row: dict[str, Any]) -> dict[str, str]:
-    """A row for the CSV: floats with 10 significant digits, NaN as empty."""
+    """A row for the CSV: floats with 10 significant digits, NaN as empty, text on one line."""
     out = {}
     for key, value in row.items():
         if isinstance(value, float):
             out[key] = "" if math.isnan(value) else f"{value:.10g}"
         else:
-            out[key] = str(value)
+            out[key] = one_line(str(value))
     return out
+
+
+def one_line(text: str) -> str:
+    """A field as the output file holds it: on one physical line (newlines become spaces), so
+    that a row cut short by a kill is told by its missing newline.
+    """
+    return text.replace("\r\n", " ").replace("\r", " ").replace("\n", " ")
 
 
 def from_text(row: dict[str, str]) -> dict[str, Any]:

@@ -35,8 +35,7 @@ lowered to the servo's figure (and said in the file).
 
 The result, :class:`MotorDraft`, holds the TOML text (every field commented with its rule, the
 whole file marked DRAFT) and the :class:`~emtraj.model.motors.MotorTable` parsed back from that
-text,
-so the table and the file are the same numbers.
+text, so the table and the file are the same numbers.
 """
 
 from __future__ import annotations
@@ -46,7 +45,7 @@ import os
 import textwrap
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +53,7 @@ import numpy as np
 from ..errors import EmtrajError
 from ..model.motors import MotorTable, motor_table_from_dict
 from ..model.robot import ERD_PREFIX, Robot
+from ..support.parsing import DECIMAL
 from .sizing import ROTOR_ACCELERATION_TIME, RangeSurvey, carries_gravity, survey_joint_ranges
 
 #: The continuous current holds the worst sampled gravity torque with this margin (the check
@@ -204,10 +204,9 @@ def parse_joint_values(text: str | None, flag: str, joints: Sequence[str]) -> di
             raise DraftError(
                 f"{flag}: the robot has no joint '{name}'; its joints are {', '.join(joints)}"
             )
-        try:
-            value = float(number)
-        except ValueError:
-            raise DraftError(f"{flag}: '{number}' for joint '{name}' is not a number") from None
+        if not DECIMAL.fullmatch(number):  # float() would read "1_0", "nan", "١"
+            raise DraftError(f"{flag}: '{number}' for joint '{name}' is not a number")
+        value = float(number)
         if not (math.isfinite(value) and value > 0):
             raise DraftError(f"{flag}: {number} for joint '{name}': expected a finite value > 0")
         targets = list(joints) if name == "*" else [name]
@@ -321,145 +320,260 @@ def _draft_joint(
     name: str, kind: str, effort: float, speed: float, gravity: float, gravity_q: np.ndarray,
     link_inertia: float, drive: DriveFamily, n_revolute: float, supply: float, given: list[str],
 ) -> tuple[str, list[str]]:
-    prismatic = kind == "prismatic"
-    t_unit, v_unit, i_unit = ("N", "m/s", "kg") if prismatic else ("N·m", "rad/s", "kg·m²")
-    notes: list[str] = []
-    rules: dict[str, str] = {}
-    rules_amp: dict[str, str] = {}
-    headroom, ir_share, tau_e = drive.speed_headroom, drive.ir_share, drive.time_constant
-    servo = drive.servo if not prismatic else None
-    if prismatic:
-        lead = next((x for x in SCREW_LEADS if 2 * math.pi / x * speed <= SCREW_MAX_MOTOR_SPEED),
-                    SCREW_LEADS[-1])
-        gear, efficiency = 2 * math.pi / lead, SCREW_EFFICIENCY
-        headroom, ir_share, tau_e = 1.35, 0.12, SCREW_TIME_CONSTANT
-        rules["gear_ratio"] = (f"N [rad/m] = 2π/lead, lead {lead * 1e3:g} mm: the smallest "
-                               f"standard lead with N·v̄ ≤ {SCREW_MAX_MOTOR_SPEED:g} rad/s")
-        rules["gear_efficiency"] = "η [-]: ball screw with its bearings"
-    else:
-        gear, efficiency = n_revolute, drive.gear_efficiency
-        rules["gear_ratio"] = f"N [-]: {drive.name} family (--gear-ratio to change)"
-        rules["gear_efficiency"] = f"η [-]: {drive.name} family"
-    gear, efficiency = _round(gear), _round(efficiency)
+    """One joint's ``[joints.NAME]`` and amplifier sections, every value commented with its
+    rule, and the joint's notes: the steps of :class:`_JointDraft` in turn.
+    """
+    draft = _JointDraft(name, kind, effort, speed, drive, supply, given)
+    draft.size_gear(n_revolute)
+    draft.size_winding()
+    draft.size_continuous_current(gravity, gravity_q)
+    draft.size_rotor(link_inertia)
+    draft.size_friction_and_amplifier()
+    return draft.text(), draft.notes
 
-    if servo is not None:
+
+@dataclass
+class _JointDraft:
+    """One joint's drive as :func:`_draft_joint` sizes it (the rules of the module docstring):
+    each figure, the rule that gave it (its comment in the file) and what departs from the URDF.
+    """
+
+    name: str
+    kind: str
+    effort: float
+    """τ̄ [N·m or N]: the peak joint torque to deliver (lowered to a servo's stall torque)."""
+    speed: float
+    """v̄ [rad/s or m/s]: the top joint speed (lowered to a servo's no-load speed)."""
+    drive: DriveFamily
+    supply: float
+    """U [V]."""
+    given: list[str]
+    """The targets given by flags rather than the URDF (named in the peak-current rule)."""
+    notes: list[str] = field(default_factory=list)
+    rules: dict[str, str] = field(default_factory=dict)
+    """The rule of each motor field."""
+    rules_amp: dict[str, str] = field(default_factory=dict)
+    """The rule of each amplifier field."""
+    gear: float = math.nan
+    efficiency: float = math.nan
+    headroom: float = math.nan
+    ir_share: float = math.nan
+    tau_e: float = math.nan
+    k: float = math.nan
+    resistance: float = math.nan
+    max_speed: float = math.nan
+    peak: float = math.nan
+    inductance: float = math.nan
+    continuous: float = math.nan
+    rotor: float = math.nan
+    coulomb: float = math.nan
+    viscous: float = math.nan
+    amp_current: float = math.nan
+    rate: float = math.nan
+
+    @property
+    def prismatic(self) -> bool:
+        """Whether the joint is prismatic (a lead screw)."""
+        return self.kind == "prismatic"
+
+    @property
+    def units(self) -> tuple[str, str, str]:
+        """The joint's torque, speed and inertia units."""
+        return ("N", "m/s", "kg") if self.prismatic else ("N·m", "rad/s", "kg·m²")
+
+    @property
+    def servo(self) -> ServoRating | None:
+        """The servo's published figures (a revolute joint of the servo family), else None."""
+        return self.drive.servo if not self.prismatic else None
+
+    def size_gear(self, n_revolute: float) -> None:
+        """N and η, with h, r and τ_e: a lead screw's on a prismatic joint, else the family's
+        (and N = ``n_revolute``).
+        """
+        drive, speed, rules = self.drive, self.speed, self.rules
+        self.headroom, self.ir_share, self.tau_e = (drive.speed_headroom, drive.ir_share,
+                                                    drive.time_constant)
+        if self.prismatic:
+            lead = next((x for x in SCREW_LEADS
+                         if 2 * math.pi / x * speed <= SCREW_MAX_MOTOR_SPEED), SCREW_LEADS[-1])
+            gear, efficiency = 2 * math.pi / lead, SCREW_EFFICIENCY
+            self.headroom, self.ir_share, self.tau_e = 1.35, 0.12, SCREW_TIME_CONSTANT
+            rules["gear_ratio"] = (f"N [rad/m] = 2π/lead, lead {lead * 1e3:g} mm: the smallest "
+                                   f"standard lead with N·v̄ ≤ {SCREW_MAX_MOTOR_SPEED:g} rad/s")
+            rules["gear_efficiency"] = "η [-]: ball screw with its bearings"
+        else:
+            gear, efficiency = n_revolute, drive.gear_efficiency
+            rules["gear_ratio"] = f"N [-]: {drive.name} family (--gear-ratio to change)"
+            rules["gear_efficiency"] = f"η [-]: {drive.name} family"
+        self.gear, self.efficiency = _round(gear), _round(efficiency)
+
+    def size_winding(self) -> None:
+        """q̄̇_m, K, Ī_p, R and L: a servo's K and R from its published figures, else by the
+        back-EMF headroom h and the IR share r.
+        """
+        servo = self.servo
+        if servo is not None:
+            self._size_servo_winding(servo)
+        gear, efficiency, speed, supply, rules = (self.gear, self.efficiency, self.speed,
+                                                  self.supply, self.rules)
+        t_unit, v_unit, _ = self.units
+        max_speed = _round_down(gear * speed)
+        rules["max_motor_speed"] = (f"q̄̇_m [rad/s] = N·v̄ = {gear:g}·{speed:.4g} {v_unit}"
+                                    f" ({max_speed * 30 / math.pi:.0f} rpm)")
+        if servo is None:
+            headroom = self.headroom
+            self.k = _round_down(supply / (headroom * max_speed))
+            rules["torque_constant"] = (f"K [N·m/A] = U/(h·q̄̇_m), h = {headroom:g}: no-load "
+                                        f"speed U/K {100 * (headroom - 1):.0f} % above q̄̇_m")
+        k, effort, given = self.k, self.effort, self.given
+        peak = _round(effort / (k * gear * efficiency))
+        rules["peak_current"] = (f"Ī_p [A] = τ̄/(K·N·η) = {effort:.4g} {t_unit} / "
+                                 f"({k:g}·{gear:g}·{efficiency:g})"
+                                 + (f" ({', '.join(given)})" if given else " (URDF effort)"))
+        if servo is None:
+            ir_share = self.ir_share
+            self.resistance = _round(ir_share * supply / peak)
+            rules["resistance"] = (f"R [Ω] = {ir_share:g}·U/Ī_p: IR drop at peak current "
+                                   f"{100 * ir_share:.0f} % of {supply:g} V; R·Ī_p + K·q̄̇_m = "
+                                   f"{self.resistance * peak + k * max_speed:.3g} V < "
+                                   f"{supply:g} V")
+        tau_e = self.tau_e
+        self.inductance = _round(self.resistance * tau_e)
+        rules["inductance"] = f"L [H] = R·τ_e, τ_e = L/R = {tau_e * 1e3:g} ms"
+        self.max_speed, self.peak = max_speed, peak
+
+    def _size_servo_winding(self, servo: ServoRating) -> None:
+        """τ̄ and v̄ lowered to what the servo delivers at U, then its K and R."""
+        supply, gear, efficiency, rules = self.supply, self.gear, self.efficiency, self.rules
+        t_unit, v_unit, _ = self.units
         scale = supply / servo.voltage
         stall, no_load = servo.stall_torque * scale, servo.no_load_speed * scale
-        if effort > stall:
-            notes.append(f"effort {effort:g} {t_unit} is more than the servo's stall torque "
-                         f"{stall:.3g} {t_unit} at {supply:g} V; drafted at the stall torque")
-            effort = stall
-        if speed > no_load:
-            notes.append(f"velocity {speed:g} {v_unit} is more than the servo's no-load "
-                         f"speed {no_load:.3g} {v_unit} at {supply:g} V; drafted at the no-load "
-                         "speed")
-            speed = no_load
-        k = _round_down(servo.voltage / (gear * servo.no_load_speed))
+        if self.effort > stall:
+            self.notes.append(f"effort {self.effort:g} {t_unit} is more than the servo's stall "
+                              f"torque {stall:.3g} {t_unit} at {supply:g} V; drafted at the "
+                              "stall torque")
+            self.effort = stall
+        if self.speed > no_load:
+            self.notes.append(f"velocity {self.speed:g} {v_unit} is more than the servo's "
+                              f"no-load speed {no_load:.3g} {v_unit} at {supply:g} V; drafted at "
+                              "the no-load speed")
+            self.speed = no_load
+        k = self.k = _round_down(servo.voltage / (gear * servo.no_load_speed))
         rules["torque_constant"] = (f"K [N·m/A] = U_rated/(N·ω_0) = {servo.voltage:g} V / "
                                     f"({gear:g}·{servo.no_load_speed:.4g} rad/s no-load)")
         stall_current = servo.stall_torque / (k * gear * efficiency)
-        resistance = _round(servo.voltage / stall_current)
+        self.resistance = _round(servo.voltage / stall_current)
         rules["resistance"] = (f"R [Ω] = U_rated/I_stall, I_stall = τ_stall/(K·N·η) = "
                                f"{servo.stall_torque:.4g} N·m/(K·N·η) = {stall_current:.4g} A")
-    max_speed = _round_down(gear * speed)
-    rules["max_motor_speed"] = (f"q̄̇_m [rad/s] = N·v̄ = {gear:g}·{speed:.4g} {v_unit}"
-                                f" ({max_speed * 30 / math.pi:.0f} rpm)")
-    if servo is None:
-        k = _round_down(supply / (headroom * max_speed))
-        rules["torque_constant"] = (f"K [N·m/A] = U/(h·q̄̇_m), h = {headroom:g}: no-load speed "
-                                    f"U/K {100 * (headroom - 1):.0f} % above q̄̇_m")
-    peak = _round(effort / (k * gear * efficiency))
-    rules["peak_current"] = (f"Ī_p [A] = τ̄/(K·N·η) = {effort:.4g} {t_unit} / "
-                             f"({k:g}·{gear:g}·{efficiency:g})"
-                             + (f" ({', '.join(given)})" if given else " (URDF effort)"))
-    if servo is None:
-        resistance = _round(ir_share * supply / peak)
-        rules["resistance"] = (f"R [Ω] = {ir_share:g}·U/Ī_p: IR drop at peak current "
-                               f"{100 * ir_share:.0f} % of {supply:g} V; R·Ī_p + K·q̄̇_m = "
-                               f"{resistance * peak + k * max_speed:.3g} V < {supply:g} V")
-    inductance = _round(resistance * tau_e)
-    rules["inductance"] = f"L [H] = R·τ_e, τ_e = L/R = {tau_e * 1e3:g} ms"
 
-    hold = gravity / (k * gear * efficiency)
-    continuous = peak / drive.peak_to_continuous
-    where = "[" + ", ".join(f"{x:.3g}" for x in gravity_q) + "]"
-    if not carries_gravity(gravity, effort):
-        rules["continuous_current"] = (
-            f"Ī_c [A] = Ī_p/{drive.peak_to_continuous:g} (family); no gravity torque on this joint")
-    elif DRAFT_HOLD_MARGIN * hold > continuous:
-        continuous = DRAFT_HOLD_MARGIN * hold
-        rules["continuous_current"] = (
-            f"Ī_c [A] = {DRAFT_HOLD_MARGIN:g}·max|G|/(K·N·η): holds the worst sampled gravity "
-            f"torque {gravity:.4g} {t_unit} (at q = {where}) with a {DRAFT_HOLD_MARGIN:g} margin")
-        if continuous > peak:
-            notes.append(f"holding {gravity:.4g} {t_unit} against gravity with a "
-                         f"{DRAFT_HOLD_MARGIN:g} margin needs more than the URDF effort "
-                         f"{effort:.4g} {t_unit}; the peak current is raised to hold it")
-            peak = _round(continuous)
-            rules["peak_current"] = (f"Ī_p [A] = Ī_c: raised above τ̄/(K·N·η) to hold gravity "
-                                     f"(the URDF effort {effort:.4g} {t_unit} cannot)")
-    else:
-        rules["continuous_current"] = (
-            f"Ī_c [A] = Ī_p/{drive.peak_to_continuous:g} (family); holds the worst sampled gravity "
-            f"torque {gravity:.4g} {t_unit} with margin {continuous / hold:.3g}")
-    continuous = _round(continuous)
+    def size_continuous_current(self, gravity: float, gravity_q: np.ndarray) -> None:
+        """Ī_c: the family's share of Ī_p, raised to hold the worst gravity torque ``gravity``
+        (at ``gravity_q``) with :data:`DRAFT_HOLD_MARGIN`, and Ī_p raised with it if need be.
+        """
+        drive, rules, peak, effort = self.drive, self.rules, self.peak, self.effort
+        t_unit = self.units[0]
+        hold = gravity / (self.k * self.gear * self.efficiency)
+        continuous = peak / drive.peak_to_continuous
+        where = "[" + ", ".join(f"{x:.3g}" for x in gravity_q) + "]"
+        if not carries_gravity(gravity, effort):
+            rules["continuous_current"] = (f"Ī_c [A] = Ī_p/{drive.peak_to_continuous:g} "
+                                           "(family); no gravity torque on this joint")
+        elif DRAFT_HOLD_MARGIN * hold > continuous:
+            continuous = DRAFT_HOLD_MARGIN * hold
+            rules["continuous_current"] = (
+                f"Ī_c [A] = {DRAFT_HOLD_MARGIN:g}·max|G|/(K·N·η): holds the worst sampled "
+                f"gravity torque {gravity:.4g} {t_unit} (at q = {where}) with a "
+                f"{DRAFT_HOLD_MARGIN:g} margin")
+            if continuous > peak:
+                self.notes.append(f"holding {gravity:.4g} {t_unit} against gravity with a "
+                                  f"{DRAFT_HOLD_MARGIN:g} margin needs more than the URDF "
+                                  f"effort {effort:.4g} {t_unit}; the peak current is raised "
+                                  "to hold it")
+                self.peak = _round(continuous)
+                rules["peak_current"] = (f"Ī_p [A] = Ī_c: raised above τ̄/(K·N·η) to hold "
+                                         f"gravity (the URDF effort {effort:.4g} {t_unit} "
+                                         "cannot)")
+        else:
+            rules["continuous_current"] = (
+                f"Ī_c [A] = Ī_p/{drive.peak_to_continuous:g} (family); holds the worst sampled "
+                f"gravity torque {gravity:.4g} {t_unit} with margin {continuous / hold:.3g}")
+        self.continuous = _round(continuous)
 
-    torque_c = k * continuous
-    rotor = INERTIA_REFERENCE[0] * (torque_c / INERTIA_REFERENCE[1]) ** INERTIA_EXPONENT
-    rules["rotor_inertia"] = (f"J_m [kg·m²] = {INERTIA_REFERENCE[0]:g}·(K·Ī_c/"
-                              f"{INERTIA_REFERENCE[1]:g} N·m)^(5/3), K·Ī_c = {torque_c:.3g} N·m")
-    joint_peak = k * peak * gear * efficiency
-    cap = (DRAFT_ROTOR_TIME_SHARE * ROTOR_ACCELERATION_TIME * joint_peak / (speed * gear ** 2))
-    if rotor > cap:
-        rotor = cap
-        rules["rotor_inertia"] = (f"J_m [kg·m²] capped: the rotor alone reaches v̄ within "
-                                  f"{DRAFT_ROTOR_TIME_SHARE * ROTOR_ACCELERATION_TIME:g} s at the "
-                                  f"peak torque (the 5/3 law gave more)")
-    rotor = _round(rotor)
-    reflected = rotor * gear ** 2
-    rules["rotor_inertia"] += (f"; reflected J_m·N² = {reflected:.3g} {i_unit}, links' largest "
-                               f"M_jj = {link_inertia:.3g} {i_unit}")
+    def size_rotor(self, link_inertia: float) -> None:
+        """J_m by the 5/3 law, capped so that the rotor alone reaches v̄ in time; the rule
+        compares J_m·N² with the links' largest inertia ``link_inertia``.
+        """
+        k, gear, efficiency, rules = self.k, self.gear, self.efficiency, self.rules
+        i_unit = self.units[2]
+        torque_c = k * self.continuous
+        rotor = INERTIA_REFERENCE[0] * (torque_c / INERTIA_REFERENCE[1]) ** INERTIA_EXPONENT
+        rules["rotor_inertia"] = (f"J_m [kg·m²] = {INERTIA_REFERENCE[0]:g}·(K·Ī_c/"
+                                  f"{INERTIA_REFERENCE[1]:g} N·m)^(5/3), K·Ī_c = "
+                                  f"{torque_c:.3g} N·m")
+        joint_peak = k * self.peak * gear * efficiency
+        cap = (DRAFT_ROTOR_TIME_SHARE * ROTOR_ACCELERATION_TIME * joint_peak
+               / (self.speed * gear ** 2))
+        if rotor > cap:
+            rotor = cap
+            rules["rotor_inertia"] = (f"J_m [kg·m²] capped: the rotor alone reaches v̄ within "
+                                      f"{DRAFT_ROTOR_TIME_SHARE * ROTOR_ACCELERATION_TIME:g} s "
+                                      "at the peak torque (the 5/3 law gave more)")
+        rotor = self.rotor = _round(rotor)
+        reflected = rotor * gear ** 2
+        rules["rotor_inertia"] += (f"; reflected J_m·N² = {reflected:.3g} {i_unit}, links' "
+                                   f"largest M_jj = {link_inertia:.3g} {i_unit}")
 
-    coulomb = _round(drive.coulomb_share * effort)
-    viscous = _round(drive.viscous_share * effort / speed)
-    f_unit = "N" if prismatic else "N·m"
-    rules["coulomb_friction"] = (f"F_c [{f_unit}] at the joint = {drive.coulomb_share:g}·τ̄ "
-                                 "(replace with identified friction)")
-    rules["viscous_friction"] = (f"F_v [{f_unit}·s/{'m' if prismatic else 'rad'}] = "
-                                 f"{drive.viscous_share:g}·τ̄/v̄")
+    def size_friction_and_amplifier(self) -> None:
+        """F_c and F_v as the family's shares of τ̄, then the amplifier's Ī_A and dĪ_A."""
+        drive, effort, supply, prismatic = self.drive, self.effort, self.supply, self.prismatic
+        rules, rules_amp, servo = self.rules, self.rules_amp, self.servo
+        self.coulomb = _round(drive.coulomb_share * effort)
+        self.viscous = _round(drive.viscous_share * effort / self.speed)
+        f_unit = "N" if prismatic else "N·m"
+        rules["coulomb_friction"] = (f"F_c [{f_unit}] at the joint = {drive.coulomb_share:g}·τ̄ "
+                                     "(replace with identified friction)")
+        rules["viscous_friction"] = (f"F_v [{f_unit}·s/{'m' if prismatic else 'rad'}] = "
+                                     f"{drive.viscous_share:g}·τ̄/v̄")
+        self.amp_current = _round(AMPLIFIER_CURRENT_FACTOR * self.peak)
+        rules_amp["max_current"] = (f"Ī_A [A] = {AMPLIFIER_CURRENT_FACTOR:g}·Ī_p: above Ī_p, so "
+                                    "the motor's Ī_p is the binding current bound")
+        rules_amp["max_voltage"] = "Ū_A [V]: the supply"
+        rules_amp["nominal_voltage"] = "U_nom [V]: the supply" + (
+            f" (the servo's figures scaled from {servo.voltage:g} V)" if servo and
+            supply != servo.voltage else "")
+        left = supply - self.k * self.max_speed - self.resistance * self.peak
+        self.rate = _round(max(left, supply / 4) / self.inductance)
+        rules_amp["max_current_rate"] = ("dĪ_A [A/s] = max(U − K·q̄̇_m − R·Ī_p, U/4)/L: what "
+                                         "the voltage left at top speed and peak current forces "
+                                         "through L")
 
-    amp_current = _round(AMPLIFIER_CURRENT_FACTOR * peak)
-    rules_amp["max_current"] = (f"Ī_A [A] = {AMPLIFIER_CURRENT_FACTOR:g}·Ī_p: above Ī_p, so the "
-                                "motor's Ī_p is the binding current bound")
-    rules_amp["max_voltage"] = "Ū_A [V]: the supply"
-    rules_amp["nominal_voltage"] = "U_nom [V]: the supply" + (
-        f" (the servo's figures scaled from {servo.voltage:g} V)" if servo and
-        supply != servo.voltage else "")
-    left = supply - k * max_speed - resistance * peak
-    rate = _round(max(left, supply / 4) / inductance)
-    rules_amp["max_current_rate"] = ("dĪ_A [A/s] = max(U − K·q̄̇_m − R·Ī_p, U/4)/L: what the "
-                                     "voltage left at top speed and peak current forces through L")
-
-    fields = {
-        "gear_ratio": gear, "gear_efficiency": efficiency, "rotor_inertia": rotor,
-        "coulomb_friction": coulomb, "viscous_friction": viscous, "resistance": resistance,
-        "inductance": inductance, "torque_constant": k, "peak_current": peak,
-        "continuous_current": continuous, "max_motor_speed": max_speed,
-    }
-    amplifier = {"max_current": amp_current, "max_voltage": supply, "nominal_voltage": supply,
-                 "max_current_rate": rate}
-    short = k * peak * gear * efficiency
-    lines = [
-        f"# {name} ({kind}): drive target τ̄ = {effort:.4g} {t_unit}, v̄ = {speed:.4g} {v_unit}",
-        f"# gives K·Ī_p·N·η = {short:.4g} {t_unit}, continuous K·Ī_c·N·η = "
-        f"{k * continuous * gear * efficiency:.4g} {t_unit}, q̄̇_m/N = {max_speed / gear:.4g} "
-        f"{v_unit}, U/K = {supply / k:.4g} rad/s ≥ q̄̇_m",
-        f"[joints.{_key(name)}]",
-    ]
-    lines += [_field(key, value, rules[key]) for key, value in fields.items()]
-    lines += ["", f"[joints.{_key(name)}.amplifier]"]
-    lines += [_field(key, value, rules_amp[key]) for key, value in amplifier.items()]
-    return "\n".join(lines) + "\n", notes
+    def text(self) -> str:
+        """The joint's two TOML sections, after a comment of what the drive delivers."""
+        name, k, gear, efficiency, supply = (self.name, self.k, self.gear, self.efficiency,
+                                             self.supply)
+        peak, continuous, max_speed = self.peak, self.continuous, self.max_speed
+        t_unit, v_unit, _ = self.units
+        fields = {
+            "gear_ratio": gear, "gear_efficiency": efficiency, "rotor_inertia": self.rotor,
+            "coulomb_friction": self.coulomb, "viscous_friction": self.viscous,
+            "resistance": self.resistance, "inductance": self.inductance, "torque_constant": k,
+            "peak_current": peak, "continuous_current": continuous, "max_motor_speed": max_speed,
+        }
+        amplifier = {"max_current": self.amp_current, "max_voltage": supply,
+                     "nominal_voltage": supply, "max_current_rate": self.rate}
+        short = k * peak * gear * efficiency
+        lines = [
+            f"# {name} ({self.kind}): drive target τ̄ = {self.effort:.4g} {t_unit}, v̄ = "
+            f"{self.speed:.4g} {v_unit}",
+            f"# gives K·Ī_p·N·η = {short:.4g} {t_unit}, continuous K·Ī_c·N·η = "
+            f"{k * continuous * gear * efficiency:.4g} {t_unit}, q̄̇_m/N = {max_speed / gear:.4g} "
+            f"{v_unit}, U/K = {supply / k:.4g} rad/s ≥ q̄̇_m",
+            f"[joints.{_key(name)}]",
+        ]
+        lines += [_field(key, value, self.rules[key]) for key, value in fields.items()]
+        lines += ["", f"[joints.{_key(name)}.amplifier]"]
+        lines += [_field(key, value, self.rules_amp[key]) for key, value in amplifier.items()]
+        return "\n".join(lines) + "\n"
 
 
 def _field(key: str, value: float, rule: str) -> str:
@@ -479,7 +593,8 @@ def _header(robot: Robot, urdf: str, drive: DriveFamily, gear: float, supply: fl
         f"# DRAFT motor table for {robot.name} ({robot.source}), written by `emtraj motors init`.",
         "# REPLACE EVERY VALUE WITH DATASHEET VALUES before trusting a plan: these are first",
         "# figures sized from the URDF limits by the rules in the comments, not any maker's data.",
-        "# SI units; see emtraj/motors.py for every field and emtraj/drafting.py for the rules.",
+        "# SI units; see emtraj/model/motors.py for every field and emtraj/drives/drafting.py for",
+        "# the rules.",
         "#",
         f"# Drive family '{drive.name}': {drive.summary}.",
         f"# Gear ratio N = {gear:g} (revolute joints), supply U = {supply:g} V.",

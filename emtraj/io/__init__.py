@@ -4,10 +4,11 @@
 """
 
 from ..support.files import atomic_write, atomic_write_text
-from .csv_samples import CSV_QUANTITIES, csv_header, write_csv
+from .csv_samples import CSV_ENVELOPE, CSV_QUANTITIES, csv_header, write_csv
 from .json_solution import FORMAT_NAME, FORMAT_VERSION, load_solution, solution_to_dict, write_json
 
 __all__ = [
+    "CSV_ENVELOPE",
     "CSV_QUANTITIES",
     "FORMAT_NAME",
     "FORMAT_VERSION",

@@ -86,34 +86,13 @@ def read_sampled_trajectory(path: str | Path, robot: Robot) -> SampledTrajectory
     """Read a trajectory CSV for ``robot`` and interpolate what it lacks (module docstring).
 
     Raises:
-        TrajectoryFileError: A column naming a joint the robot lacks, a missing joint, a cell
-            that is not a number.
-        TaskError: A time column that is not finite and strictly increasing, fewer than two
-            samples (or too few for the spline), non-finite values.
+        TrajectoryFileError: A file that :func:`~emtraj.io.sampled.read_trajectory_columns`
+            refuses: a column naming a joint the robot lacks, a missing joint, a cell that is
+            not a finite number, times that do not increase strictly, fewer than two samples.
+        TaskError: qdd columns without qd, too few samples for the spline.
     """
     t, given = read_trajectory_columns(path, robot)
     where = str(path)
-    if t.size < 2:
-        raise TaskError(f"{where}: {t.size} sample(s); a trajectory needs at least 2 rows")
-    if not np.all(np.isfinite(t)):
-        row = int(np.flatnonzero(~np.isfinite(t))[0])
-        raise TaskError(f"{where}: column 't' has the non-finite value {float(t[row])!r} at row "
-                        f"{row + 2}; expected finite times [s]")
-    steps = np.diff(t)
-    if not np.all(steps > 0):
-        i = int(np.flatnonzero(steps <= 0)[0])
-        raise TaskError(
-            f"{where}: column 't' is not strictly increasing: row {i + 3} at {float(t[i + 1])!r} s "
-            f"follows row {i + 2} at {float(t[i])!r} s; sort the rows by time and remove duplicates"
-        )
-    for quantity, values in given.items():
-        bad = ~np.isfinite(values)
-        if bad.any():
-            row, joint = (int(x) for x in np.argwhere(bad)[0])
-            raise TaskError(
-                f"{where}: column '{robot.joint_names[joint]}.{quantity}' has the non-finite "
-                f"value {float(values[row, joint])!r} at row {row + 2}"
-            )
     if "qdd" in given and "qd" not in given:
         raise TaskError(f"{where}: qdd columns without qd columns; give qd too, or only q")
     shift = float(t[0])

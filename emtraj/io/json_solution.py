@@ -7,6 +7,13 @@ the dense audit and the metadata. :func:`load_solution` rebuilds a :class:`~emtr
 evaluates to exactly the same numbers, bit for bit. The file is written atomically
 (:mod:`emtraj.support.files`); failures raise :class:`~emtraj.errors.SolutionFileError` naming the
 file.
+
+The keys of the plan's facts are those of :mod:`emtraj.io.keys`, shared with the
+``--summary-json`` of ``emtraj plan`` and ``emtraj audit``; files of format 3 and older spell
+some of them otherwise (:data:`emtraj.io.keys.LEGACY`) and are read too. Every number is read
+strictly (:func:`emtraj.support.parsing.check_number`): a boolean, an integer too large for a
+float (400 digits), a JSON ``NaN`` or ``Infinity`` is refused naming the file and the key; the
+non-finite values emtraj writes are the strings ``"inf"``, ``"-inf"`` and ``"nan"``.
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
 
@@ -31,10 +38,13 @@ from ..model.robot import Robot, load_robot
 from ..model.sources import ERD_PREFIX
 from ..planning.solution import Solution, SolverStats
 from ..splines.bspline import MIN_CONTINUITY, BSplineFamily
+from ..splines.grids import audit_grid
 from ..splines.polynomial import Spline, make_spline
 from ..support.files import atomic_write
 from ..support.inputs import load_json
+from ..support.parsing import check_integer, check_number
 from ..version import __version__
+from . import keys
 from .solution_checks import (
     FRICTION_SMOOTHING_RANGE,
     MAX_AUDIT_POINTS,
@@ -46,9 +56,17 @@ from .solution_checks import (
 FORMAT_NAME = "emtraj-solution"
 #: The version of the solution file layout written by :func:`write_json`; files of this version
 #: or older are read. 3: the B-spline family of the adaptive planner (``trajectory.family``)
-#: and every audit check's tolerance.
-FORMAT_VERSION = 3
+#: and every audit check's tolerance; 4: the keys of :mod:`emtraj.io.keys` (SI-unit suffixes,
+#: those of ``--summary-json``), and an audit whose peaks between samples are refined
+#: (:mod:`emtraj.audit.peaks`).
+FORMAT_VERSION = 4
 
+#: The first format whose stored audit refines the peaks between its samples: an older file's
+#: audit is checked against a re-audit of the samples alone, then replaced by the refined one.
+REFINED_AUDIT_FORMAT = 4
+
+#: The largest magnitude of an integer in a solution file (a count, a degree, a version).
+MAX_FILE_INTEGER = 10**15
 
 
 def _number(x: Any) -> float | str:
@@ -130,61 +148,46 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
             for f in dataclasses.fields(motors)
         },
         "trajectory": {
-            "spline_kind": solution.spline_kind,
-            "segments": solution.segments,
+            keys.SPLINE: solution.spline_kind,
+            keys.SEGMENTS: solution.segments,
             "knot_fractions": _numbers(solution.knot_fractions),
             "waypoints": _numbers(solution.waypoints),
-            "duration": _number(solution.duration),
-            "cost": _number(solution.cost),
-            "energy": _number(solution.energy),
-            "mu": _number(solution.mu),
+            keys.DURATION: _number(solution.duration),
+            keys.COST: _number(solution.cost),
+            keys.ENERGY: _number(solution.energy),
+            keys.MU: _number(solution.mu),
             "family": _family_to_dict(solution),
         },
         "stats": {
-            f.name: _jsonable(getattr(solution.stats, f.name), f"stats.{f.name}")
+            keys.STATS_KEYS.get(f.name, f.name):
+                _jsonable(getattr(solution.stats, f.name), f"stats.{f.name}")
             for f in dataclasses.fields(solution.stats)
         },
         "audit": {
-            "feasible": bool(solution.audit.feasible),
+            keys.FEASIBLE: bool(solution.audit.feasible),
             "n_points": int(solution.audit.n_points),
-            "cost": _number(solution.audit.cost),
-            "energy": _number(solution.audit.energy),
-            "checks": [
-                {
-                    "constraint": c.constraint,
-                    "equation": c.equation,
-                    "joint": c.joint,
-                    "ratio": _number(c.ratio),
-                    "time": _number(c.time),
-                    "over_the_move": bool(c.over_the_move),
-                    "tolerance": _number(c.tolerance),
-                }
-                for c in solution.audit.checks
-            ],
-            "friction_flips": [
-                {
-                    "joint": f.joint,
-                    "time": _number(f.time),
-                    "delta_current": _number(f.delta_current),
-                    "flip_time": _number(f.flip_time),
-                    "voltage_headroom": _number(f.voltage_headroom),
-                }
-                for f in solution.audit.flips
-            ],
+            keys.COST: _number(solution.audit.cost),
+            keys.ENERGY: _number(solution.audit.energy),
+            "checks": [_record(c, keys.CHECK_KEYS) for c in solution.audit.checks],
+            "friction_flips": [_record(f, keys.FLIP_KEYS) for f in solution.audit.flips],
         },
-        "binding": [
-            {
-                "constraint": b.constraint,
-                "joint": b.joint,
-                "t_start": _number(b.t_start),
-                "t_end": _number(b.t_end),
-                "multiplier": _number(b.multiplier),
-                "total": _number(b.total),
-            }
-            for b in solution.binding
-        ],
+        "binding": [_record(b, keys.BINDING_KEYS) for b in solution.binding],
         "metadata": _jsonable(dict(solution.metadata), "metadata"),
     }
+
+
+def _record(item: Any, names: Mapping[str, str]) -> dict[str, Any]:
+    """A dataclass's fields under their keys (:mod:`emtraj.io.keys`): strings and booleans as
+    they are, numbers by :func:`_number`.
+    """
+    record: dict[str, Any] = {}
+    for field, key in names.items():
+        value = getattr(item, field)
+        if isinstance(value, (bool, np.bool_)):
+            record[key] = bool(value)
+        else:
+            record[key] = value if isinstance(value, str) else _number(value)
+    return record
 
 
 def _family_to_dict(solution: Solution) -> dict[str, Any] | None:
@@ -221,10 +224,11 @@ def write_json(solution: Solution, path: str | os.PathLike) -> Path:
     ``limits`` (joint ``lower``/``upper`` [rad or m], the friction and reflected inertia the
     dynamics used); ``motors`` (every :class:`~emtraj.model.motors.MotorParameters` field, per
     joint);
-    ``trajectory`` (spline kind, segments, knot fractions, waypoints, ``duration`` T_f [s], ``cost``
-    J [s], ``energy`` [s], ``mu``); ``stats``; ``audit`` (every limit check); ``binding`` (the
-    limits that set the plan: constraint, joint, ``t_start``/``t_end`` [s], ``multiplier`` and
-    ``total``; an optional key, absent in older files); ``metadata``.
+    ``trajectory`` (``spline`` kind, ``segments``, knot fractions, waypoints, ``duration_s`` T_f
+    [s], ``cost`` J [s], ``energy`` [s], ``mu``); ``stats`` (``solve_s``, ``build_s`` [s], ...);
+    ``audit`` (every limit check, the friction flips); ``binding`` (the limits that set the plan:
+    constraint, joint, ``t_start_s``/``t_end_s`` [s], ``multiplier`` and ``total``; an optional
+    key, absent in older files); ``metadata``. The keys are those of :mod:`emtraj.io.keys`.
     Floats are written exactly; infinite limits as the strings ``"inf"`` and ``"-inf"``.
     """
     return atomic_write(path, json_writer(solution, path))
@@ -256,7 +260,11 @@ def _dump_json(file: IO[str], document: dict[str, Any]) -> None:
 
 
 class _Reader:
-    """Typed access to the keys of a solution document; errors name the file and the key."""
+    """Typed access to the keys of a solution document; errors name the file and the key.
+
+    A key of :data:`emtraj.io.keys.LEGACY` is also found under its old spelling (files of format
+    3 and older); every number is read strictly.
+    """
 
     def __init__(self, path: Path):
         self.path = path
@@ -264,12 +272,26 @@ class _Reader:
     def fail(self, message: str) -> SolutionFileError:
         return SolutionFileError(f"{self.path}: {message}")
 
+    @staticmethod
+    def spelling(node: dict, part: str) -> str:
+        """``part`` as ``node`` spells it: the key itself, else its old spelling if present."""
+        if part not in node:
+            old = keys.LEGACY.get(part)
+            if old is not None and old in node:
+                return old
+        return part
+
+    def has(self, node: Any, part: str) -> bool:
+        """Whether the object ``node`` holds ``part`` (in either spelling)."""
+        return isinstance(node, dict) and self.spelling(node, part) in node
+
     def get(self, node: Any, key: str) -> Any:
         """``node[key]`` for a dotted ``key`` such as ``"trajectory.waypoints"``."""
         for i, part in enumerate(parts := key.split(".")):
             if not isinstance(node, dict):
                 where = ".".join(parts[:i]) or "the document"
                 raise self.fail(f"key '{where}' must be an object, got {type(node).__name__}")
+            part = self.spelling(node, part)
             if part not in node:
                 raise self.fail(f"missing key '{key}'")
             node = node[part]
@@ -278,43 +300,41 @@ class _Reader:
     def string(self, node: Any, key: str) -> str:
         value = self.get(node, key)
         if not isinstance(value, str):
-            raise self.fail(f"key '{key}' must be a string, got {value!r}")
+            raise self.fail(f"key '{key}' must be a string, got {_shown(value)}")
         return value
 
-    def integer(self, node: Any, key: str) -> int:
-        value = self.get(node, key)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(f"key '{key}' must be an integer, got {value!r}")
-        return value
+    def integer(self, node: Any, key: str, low: int = -MAX_FILE_INTEGER,
+                high: int = MAX_FILE_INTEGER) -> int:
+        return check_integer(self.get(node, key), f"key '{key}'", self.fail, low=low, high=high)
 
     def boolean(self, node: Any, key: str) -> bool:
         value = self.get(node, key)
         if not isinstance(value, bool):
-            raise self.fail(f"key '{key}' must be true or false, got {value!r}")
+            raise self.fail(f"key '{key}' must be true or false, got {_shown(value)}")
         return value
 
     def number(self, node: Any, key: str) -> float:
-        return self._float(self.get(node, key), key)
+        return self.value(self.get(node, key), key)
 
-    def _float(self, value: Any, key: str) -> float:
+    def value(self, value: Any, key: str) -> float:
+        """A number as written: finite, or one of the strings "inf", "-inf", "nan"."""
         if isinstance(value, str) and value in ("inf", "-inf", "nan"):
             return float(value)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(f"key '{key}' must hold numbers, got {value!r}")
-        return float(value)
+        return check_number(value, f"key '{key}'", self.fail,
+                            expected='a number (or the strings "inf", "-inf", "nan")')
 
     def array(self, node: Any, key: str, shape: tuple[int | None, ...]) -> np.ndarray:
         """A float array of the given shape (None: any length on that axis)."""
         value = self.get(node, key)
 
-        def convert(v: Any, depth: int) -> Any:
+        def convert(v: Any, where: str, depth: int) -> Any:
             if depth < len(shape):
                 if not isinstance(v, list):
                     raise self.fail(f"key '{key}' must be a {len(shape)}-d array of numbers")
-                return [convert(u, depth + 1) for u in v]
-            return self._float(v, key)
+                return [convert(u, f"{where}[{i}]", depth + 1) for i, u in enumerate(v)]
+            return self.value(v, where)
 
-        values = convert(value, 0)
+        values = convert(value, key, 0)
         array = np.array(values, dtype=float)
         if array.ndim != len(shape) or any(
             want is not None and got != want for got, want in zip(array.shape, shape, strict=True)
@@ -328,6 +348,29 @@ class _Reader:
         if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
             raise self.fail(f"key '{key}' must be a list of strings")
         return tuple(value)
+
+    def free_numbers(self, node: Any, key: str) -> None:
+        """Every number under ``node`` (free-form metadata) one a float can hold: no integer
+        beyond :data:`~emtraj.support.parsing.LARGEST`, no JSON ``NaN`` or ``Infinity``.
+        """
+        if isinstance(node, dict):
+            for name, item in node.items():
+                self.free_numbers(item, f"{key}.{name}")
+        elif isinstance(node, list):
+            for i, item in enumerate(node):
+                self.free_numbers(item, f"{key}[{i}]")
+        elif isinstance(node, (int, float)) and not isinstance(node, bool):
+            check_number(node, f"key '{key}'", self.fail)
+
+
+def _shown(value: Any) -> str:
+    """A value for a message: its repr, or its type and size when that would be long."""
+    text = repr(value)
+    if len(text) <= 60:
+        return text
+    if isinstance(value, int):
+        return f"an integer of {len(str(abs(value)))} digits"
+    return f"a {type(value).__name__} ({text[:40]}…)"
 
 
 def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Solution:
@@ -348,7 +391,7 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
     file_format = read.string(document, "format")
     if file_format != FORMAT_NAME:
         raise read.fail(f"key 'format' is {file_format!r}, expected {FORMAT_NAME!r}")
-    version = read.integer(document, "format_version")
+    version = read.integer(document, "format_version", low=0)
     if not 1 <= version <= FORMAT_VERSION:
         raise read.fail(
             f"format version {version} is not one this emtraj reads (1 to {FORMAT_VERSION}); "
@@ -365,8 +408,8 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
     friction = _read_friction(read, document)
 
     # What the plan is.
-    kind = read.string(document, "trajectory.spline_kind")
-    segments = read.integer(document, "trajectory.segments")
+    kind = read.string(document, f"trajectory.{keys.SPLINE}")
+    segments = read.integer(document, f"trajectory.{keys.SEGMENTS}", low=1)
     fractions = read.array(document, "trajectory.knot_fractions", (segments + 1,))
     spline = _read_family(read, document, kind, segments, fractions)
     waypoints = read.array(document, "trajectory.waypoints", (spline.n_waypoints, n))
@@ -377,24 +420,16 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
     if not isinstance(checks, list):
         raise read.fail("key 'audit.checks' must be a list")
     audit = Audit(
-        checks=tuple(
-            LimitCheck(
-                constraint=read.string(c, "constraint"), equation=read.string(c, "equation"),
-                joint=read.string(c, "joint"), ratio=read.number(c, "ratio"),
-                time=read.number(c, "time"), over_the_move=read.boolean(c, "over_the_move"),
-                tolerance=(read.number(c, "tolerance") if "tolerance" in c
-                           else _tolerance_of(read.string(c, "constraint"))),
-            )
-            for c in (_check_entry(read, c, i) for i, c in enumerate(checks))
-        ),
+        checks=tuple(_read_check(read, c, i) for i, c in enumerate(checks)),
         n_points=read.integer(document, "audit.n_points"),
-        cost=read.number(document, "audit.cost"),
-        energy=read.number(document, "audit.energy"),
+        cost=read.number(document, f"audit.{keys.COST}"),
+        energy=read.number(document, f"audit.{keys.ENERGY}"),
         flips=_read_flips(read, document),
     )
     metadata = read.get(document, "metadata")
     if not isinstance(metadata, dict):
         raise read.fail("key 'metadata' must be an object")
+    read.free_numbers(metadata, "metadata")
 
     # The robot it was made for.
     if robot is None:
@@ -421,10 +456,11 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
 
     solution = Solution(
         robot=robot, spline_kind=kind, knot_fractions=spline.knot_fractions, waypoints=waypoints,
-        duration=read.number(document, "trajectory.duration"),
-        cost=read.number(document, "trajectory.cost"), mu=read.number(document, "trajectory.mu"),
+        duration=read.number(document, f"trajectory.{keys.DURATION}"),
+        cost=read.number(document, f"trajectory.{keys.COST}"),
+        mu=read.number(document, f"trajectory.{keys.MU}"),
         motors=motors, audit=audit, stats=stats,
-        energy=read.number(document, "trajectory.energy"), metadata=metadata,
+        energy=read.number(document, f"trajectory.{keys.ENERGY}"), metadata=metadata,
         binding=_read_binding(read, document, names),
         family=spline if isinstance(spline, BSplineFamily) else None,
     )
@@ -434,8 +470,35 @@ def load_solution(path: str | os.PathLike, robot: Robot | None = None) -> Soluti
     if not 2 <= stats.grid_points <= MAX_AUDIT_POINTS:
         raise read.fail(f"key 'stats.grid_points': got {stats.grid_points}, expected an integer "
                         f"in [2, {MAX_AUDIT_POINTS}]")
-    check_certificate(solution.audit, audit_trajectory(robot, solution), str(path))
-    return solution
+    return _certified(solution, version, path)
+
+
+def _certified(solution: Solution, version: int, path: Path) -> Solution:
+    """The loaded plan with the audit of every instant, its stored certificate checked: against
+    the refined re-audit (format :data:`REFINED_AUDIT_FORMAT` on), or (older files, audited on
+    their samples) against a re-audit of those samples (the audit grid of their day), and then
+    the refined audit must pass.
+
+    Raises:
+        SolutionFileError: The stored audit is not what the trajectory gives, or the trajectory
+            exceeds a limit (between its samples, for an older file).
+    """
+    robot = solution.robot
+    refined = audit_trajectory(robot, solution)
+    if version >= REFINED_AUDIT_FORMAT:
+        check_certificate(solution.audit, refined, str(path))
+        return solution
+    samples = audit_grid(solution.spline, solution.waypoints, solution.stats.grid_points,
+                         segment_points=0) * solution.duration
+    check_certificate(solution.audit, audit_trajectory(robot, solution, times=samples,
+                                                       refine=False), str(path))
+    if not refined.feasible:
+        worst = refined.worst()
+        raise SolutionFileError(
+            f"{path}: the plan (format {version}, audited on its samples only) exceeds the "
+            f"{worst.constraint} limit of joint '{worst.joint}' between its samples (ratio "
+            f"{worst.ratio:.6g} at t = {worst.time:.6g} s); re-plan")
+    return dataclasses.replace(solution, audit=refined)
 
 
 def _read_family(read: _Reader, document: dict, kind: str, segments: int,
@@ -448,10 +511,11 @@ def _read_family(read: _Reader, document: dict, kind: str, segments: int,
             return make_spline(kind, segments, fractions)
         degree = read.integer(document, "trajectory.family.degree")
         continuity = read.get(document, "trajectory.family.continuity")
-        if not isinstance(continuity, list) or not all(
-            isinstance(r, int) and not isinstance(r, bool) for r in continuity
-        ):
+        if not isinstance(continuity, list):
             raise read.fail("key 'trajectory.family.continuity' must be a list of integers")
+        continuity = [check_integer(r, f"key 'trajectory.family.continuity[{i}]'", read.fail,
+                                    low=-MAX_FILE_INTEGER, high=MAX_FILE_INTEGER)
+                      for i, r in enumerate(continuity)]
         family = BSplineFamily(degree, fractions, continuity if continuity else MIN_CONTINUITY)
     except ValueError as exc:
         raise read.fail(f"key 'trajectory': {exc}") from None
@@ -486,11 +550,10 @@ def _read_friction(read: _Reader, document: dict) -> FrictionModel:
     """The friction model of the plan; a file of format 1 (no ``robot.friction``) was planned
     with the smooth model tanh(q̇/ε), ε = ``robot.friction_smoothing``.
     """
-    epsilon = read.number(document, "robot.friction_smoothing")
     low, high = FRICTION_SMOOTHING_RANGE
-    if not low <= epsilon <= high:
-        raise read.fail(f"key 'robot.friction_smoothing': got {epsilon!r}, expected ε in "
-                        f"[{low:g}, {high:g}] rad/s")
+    epsilon = check_number(read.number(document, "robot.friction_smoothing"),
+                           "key 'robot.friction_smoothing'", read.fail, low=low, high=high,
+                           unit="rad/s", expected="ε")
     robot = document.get("robot")
     if not isinstance(robot, dict) or "friction" not in robot:
         return FrictionModel("smooth", smoothing=epsilon)
@@ -517,13 +580,24 @@ def _read_flips(read: _Reader, document: dict) -> tuple[FrictionFlip, ...]:
     for i, entry in enumerate(entries):
         if not isinstance(entry, dict):
             raise read.fail(f"key 'audit.friction_flips[{i}]' must be an object")
+        where = f"audit.friction_flips[{i}]"
+
+        def number(key: str, entry: dict = entry, where: str = where) -> float:
+            return _entry_number(read, entry, key, where)
+
         flips.append(FrictionFlip(
-            joint=read.string(entry, "joint"), time=read.number(entry, "time"),
-            delta_current=read.number(entry, "delta_current"),
-            flip_time=read.number(entry, "flip_time"),
-            voltage_headroom=read.number(entry, "voltage_headroom"),
+            joint=read.string(entry, keys.JOINT), time=number(keys.TIME),
+            delta_current=number(keys.DELTA_CURRENT), flip_time=number(keys.FLIP_TIME),
+            voltage_headroom=number(keys.VOLTAGE_HEADROOM),
         ))
     return tuple(flips)
+
+
+def _entry_number(read: _Reader, entry: dict, key: str, where: str) -> float:
+    """The number ``entry[key]``, named ``where.key`` in messages."""
+    if not read.has(entry, key):
+        raise read.fail(f"missing key '{where}.{key}'")
+    return read.value(entry[read.spelling(entry, key)], f"{where}.{key}")
 
 
 def _read_binding(read: _Reader, document: dict, names: tuple[str, ...]
@@ -538,10 +612,13 @@ def _read_binding(read: _Reader, document: dict, names: tuple[str, ...]
     for i, entry in enumerate(entries):
         if not isinstance(entry, dict):
             raise read.fail(f"key 'binding[{i}]' must be an object")
+        where = f"binding[{i}]"
         span = BindingSpan(
-            constraint=read.string(entry, "constraint"), joint=read.string(entry, "joint"),
-            t_start=read.number(entry, "t_start"), t_end=read.number(entry, "t_end"),
-            multiplier=read.number(entry, "multiplier"), total=read.number(entry, "total"),
+            constraint=read.string(entry, keys.CONSTRAINT), joint=read.string(entry, keys.JOINT),
+            t_start=_entry_number(read, entry, keys.T_START, where),
+            t_end=_entry_number(read, entry, keys.T_END, where),
+            multiplier=_entry_number(read, entry, keys.MULTIPLIER, where),
+            total=_entry_number(read, entry, keys.TOTAL, where),
         )
         if span.joint not in names:
             raise read.fail(f"key 'binding[{i}].joint': {span.joint!r} is not one of the "
@@ -550,14 +627,27 @@ def _read_binding(read: _Reader, document: dict, names: tuple[str, ...]
     return tuple(spans)
 
 
-def _check_entry(read: _Reader, entry: Any, index: int) -> dict:
+def _read_check(read: _Reader, entry: Any, index: int) -> LimitCheck:
+    """One limit check of the stored audit (without a tolerance in files of format <= 2)."""
+    where = f"audit.checks[{index}]"
     if not isinstance(entry, dict):
-        raise read.fail(f"key 'audit.checks[{index}]' must be an object")
-    missing = [k for k in ("constraint", "equation", "joint", "ratio", "time", "over_the_move")
-               if k not in entry]
+        raise read.fail(f"key '{where}' must be an object")
+    names = keys.CHECK_KEYS
+    missing = [key for field, key in names.items()
+               if field != "tolerance" and not read.has(entry, key)]
     if missing:
-        raise read.fail(f"missing key 'audit.checks[{index}].{missing[0]}'")
-    return entry
+        raise read.fail(f"missing key '{where}.{missing[0]}'")
+    constraint = read.string(entry, names["constraint"])
+    tolerance = names["tolerance"]
+    return LimitCheck(
+        constraint=constraint, equation=read.string(entry, names["equation"]),
+        joint=read.string(entry, names["joint"]),
+        ratio=_entry_number(read, entry, names["ratio"], where),
+        time=_entry_number(read, entry, names["time"], where),
+        over_the_move=read.boolean(entry, names["over_the_move"]),
+        tolerance=(_entry_number(read, entry, tolerance, where) if read.has(entry, tolerance)
+                   else _tolerance_of(constraint)),
+    )
 
 
 def _read_motors(read: _Reader, document: dict, n: int):
@@ -578,9 +668,10 @@ def _read_dataclass(read: _Reader, document: dict, key: str, cls: type) -> Any:
         raise read.fail(f"key '{key}' must be an object")
     values: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
-        if f.name not in node and f.default is not dataclasses.MISSING:
+        name = keys.STATS_KEYS.get(f.name, f.name)
+        if not read.has(node, name) and f.default is not dataclasses.MISSING:
             continue
-        full = f"{key}.{f.name}"
+        full = f"{key}.{name}"
         kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
         if kind == "int":
             values[f.name] = read.integer(document, full)

@@ -16,6 +16,8 @@ import numpy as np
 
 from ..errors import SolutionFileError
 from ..model.motors import EFFICIENCY_RANGE, NON_NEGATIVE_RANGE, POSITIVE_RANGE
+from ..support.parsing import check_number
+from . import keys
 
 if TYPE_CHECKING:
     from ..audit.dense import Audit
@@ -64,19 +66,17 @@ def check_solution_numbers(solution: Solution, where: str) -> None:
     def fail(key: str, problem: str) -> SolutionFileError:
         return SolutionFileError(f"{where}: key '{key}': {problem}")
 
+    def number(value: float, key: str, **bounds) -> float:
+        return check_number(float(value), f"{where}: key '{key}'", SolutionFileError, **bounds)
+
     robot = solution.robot
     n = robot.dof
-    duration = float(solution.duration)
-    if not 0.0 < duration <= MAX_TRANSFER_TIME:
-        raise fail("trajectory.duration", f"got {duration!r}, expected a transfer time in "
-                   f"(0, {MAX_TRANSFER_TIME:g}] s")
-    mu = float(solution.mu)
-    if not 0.0 <= mu <= 1.0:
-        raise fail("trajectory.mu", f"got {mu!r}, expected a weight in [0, 1] (eq. 12)")
-    for key, value in (("trajectory.cost", solution.cost), ("trajectory.energy",
-                                                             solution.energy)):
-        if not (np.isfinite(value) and value >= 0.0):
-            raise fail(key, f"got {float(value)!r}, expected a finite number >= 0 [s]")
+    duration = number(solution.duration, f"trajectory.{keys.DURATION}", low=0.0, low_open=True,
+                      high=MAX_TRANSFER_TIME, unit="s", expected="a transfer time")
+    number(solution.mu, f"trajectory.{keys.MU}", low=0.0, high=1.0,
+           expected="a weight (eq. 12)")
+    for key, value in ((keys.COST, solution.cost), (keys.ENERGY, solution.energy)):
+        number(value, f"trajectory.{key}", low=0.0, unit="s", expected="a finite number")
     fractions = np.asarray(solution.knot_fractions, dtype=float)
     if (not np.all(np.isfinite(fractions)) or fractions[0] != 0.0 or fractions[-1] != 1.0
             or not np.all(np.diff(fractions) > 0)):
@@ -107,28 +107,32 @@ def check_solution_numbers(solution: Solution, where: str) -> None:
             joint = int(np.flatnonzero(bad)[0])
             raise fail(f"motors.{name}", f"joint '{robot.joint_names[joint]}' has "
                        f"{float(values[joint])!r}, expected a number in [{low:g}, {high:g}]")
-    _check_audit_numbers(solution.audit, duration, robot.joint_names, fail)
+    _check_audit_numbers(solution.audit, duration, robot.joint_names, where)
 
 
-def _check_audit_numbers(audit: Audit, duration: float, joints: tuple[str, ...], fail) -> None:
+def _check_audit_numbers(audit: Audit, duration: float, joints: tuple[str, ...],
+                         where: str) -> None:
+    def fail(key: str, problem: str) -> SolutionFileError:
+        return SolutionFileError(f"{where}: key '{key}': {problem}")
+
+    def number(value: float, key: str, **bounds) -> float:
+        return check_number(float(value), f"{where}: key '{key}'", SolutionFileError, **bounds)
+
     if not 2 <= audit.n_points <= MAX_AUDIT_POINTS:
         raise fail("audit.n_points", f"got {audit.n_points}, expected an integer in "
                    f"[2, {MAX_AUDIT_POINTS}]")
-    for key, value in (("audit.cost", audit.cost), ("audit.energy", audit.energy)):
-        if not (np.isfinite(value) and value >= 0.0):
-            raise fail(key, f"got {value!r}, expected a finite number >= 0 [s]")
+    for key, value in ((keys.COST, audit.cost), (keys.ENERGY, audit.energy)):
+        number(value, f"audit.{key}", low=0.0, unit="s", expected="a finite number")
     if not audit.checks:
         raise fail("audit.checks", "empty; expected the worst ratio to every limit")
     for i, check in enumerate(audit.checks):
         if check.joint not in joints:
-            raise fail(f"audit.checks[{i}].joint", f"'{check.joint}' is not a joint of the "
-                       "robot")
-        if not (np.isfinite(check.ratio) and check.ratio >= 0.0):
-            raise fail(f"audit.checks[{i}].ratio", f"got {check.ratio!r}, expected a finite "
-                       "ratio >= 0")
-        if not (np.isfinite(check.time) and 0.0 <= check.time <= duration * (1 + 1e-12)):
-            raise fail(f"audit.checks[{i}].time", f"got {check.time!r}, expected a time in "
-                       f"[0, {duration:g}] s")
+            raise fail(f"audit.checks[{i}].{keys.JOINT}", f"'{check.joint}' is not a joint of "
+                       "the robot")
+        number(check.ratio, f"audit.checks[{i}].{keys.RATIO}", low=0.0,
+               expected="a finite ratio")
+        number(check.time, f"audit.checks[{i}].{keys.TIME}", low=0.0,
+               high=duration * (1 + 1e-12), unit="s", expected="a time")
 
 
 def check_certificate(stored: Audit, recomputed: Audit, where: str) -> None:

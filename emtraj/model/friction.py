@@ -24,13 +24,12 @@ A velocity reversal flips the exact friction by 2·F_c in no time. Its current s
 SCARA); it is **excluded** from the current rate (eq. 14e) and from the L·dI/dt term of the
 voltage (eq. 14d): both are computed from the smooth part of the torque, d(Γ_rigid + F_v·q̇)/dt.
 The audit reports every reversal with its step and the time the amplifier needs to follow it
-(:class:`emtraj.audit.dense.FrictionFlip`). Under the smooth model dI/dt includes the tanh term, as
-before.
+(:class:`emtraj.audit.dense.FrictionFlip`). Under the smooth model dI/dt includes the tanh term,
+as before.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import TaskError
+from ..support.parsing import check_number
 
 __all__ = [
     "DEFAULT_FRICTION",
@@ -60,8 +60,8 @@ FRICTION_KINDS = ("exact", "smooth")
 #: the velocity (dI/dt = F_c·q̈/(ε·N·η·K) at q̇ = 0).
 DEFAULT_SMOOTHING = 0.05
 
-#: δ [rad/s]: the NLP counts both friction extremes where |q̇| < δ (exact model). Measured on the
-#: SCARA's task 3: see the README's "The model" section for what δ costs in T_f.
+#: δ [rad/s]: the NLP counts both friction extremes where |q̇| < δ (exact model); what δ costs
+#: in T_f is measured in ``docs/model.md`` (Coulomb friction).
 DEFAULT_REST_BAND = 0.01
 
 #: A joint velocity at or below this [rad/s or m/s] is at rest in the exact model at numbers
@@ -121,15 +121,14 @@ class FrictionModel:
                 f"unknown friction model {self.kind!r}; use 'exact' (sign(q̇), any value in "
                 "[-F_c, F_c] at rest) or 'smooth' (tanh(q̇/ε))"
             )
-        for name, value in (("smoothing", self.smoothing), ("rest_band", self.rest_band)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-                math.isfinite(value) and value > 0
-            ):
-                raise TaskError(f"friction {name} must be a number > 0 rad/s, got {value!r}")
+        widths = {name: check_number(value, f"friction {name}", TaskError, low=0.0,
+                                     low_open=True, unit="rad/s", expected="a width")
+                  for name, value in (("smoothing", self.smoothing),
+                                      ("rest_band", self.rest_band))}
         if self.flip != "excluded":
             raise TaskError(f"friction flip must be 'excluded', got {self.flip!r}")
-        object.__setattr__(self, "smoothing", float(self.smoothing))
-        object.__setattr__(self, "rest_band", float(self.rest_band))
+        object.__setattr__(self, "smoothing", widths["smoothing"])
+        object.__setattr__(self, "rest_band", widths["rest_band"])
 
     @property
     def exact(self) -> bool:

@@ -9,12 +9,11 @@ robot with and without the lock. Locks come from ``--lock JOINT=VALUE,...`` on t
 :func:`emtraj.load_robot` (which wins, joint by joint, over the table's).
 
 A *mimic* joint (URDF ``<mimic joint multiplier offset>``) follows its leader: its value is
-``multiplier · q_leader + offset``. Pinocchio builds it as a JointModelMimic with no coordinate
-of its own and :mod:`emtraj.model.dynamics` transcribes it, so the leader and its followers are
-planned
-as one joint, driven by the leader's motor (the followers' torques add to the leader's, times the
-multiplier), and the leader's range is narrowed so that every follower stays within its own
-URDF limits. Locking the leader locks its followers with it, at their mimic values; a follower
+``multiplier · q_leader + offset``. Pinocchio builds it as a JointModelMimic with no coordinate of
+its own and :mod:`emtraj.model.dynamics` transcribes it, so the leader and its followers are
+planned as one joint, driven by the leader's motor (the followers' torques add to the leader's,
+times the multiplier), and the leader's range is narrowed so that every follower stays within its
+own URDF limits. Locking the leader locks its followers with it, at their mimic values; a follower
 cannot be locked on its own (it has no coordinate): lock its leader.
 
 Because the locked value is baked into the reduced model's body placements and inertias, a new

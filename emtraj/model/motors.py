@@ -39,6 +39,7 @@ The functions at the bottom of this module are plain arithmetic, so they work al
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
@@ -49,6 +50,7 @@ import numpy as np
 
 from ..errors import MotorTableError
 from ..support.inputs import load_toml
+from ..support.parsing import check_number
 from .friction import FRICTION_KINDS, FrictionModel
 from .locking import table_locks
 
@@ -271,6 +273,12 @@ _FRICTION_FIELDS = {
     "smoothing": "epsilon [rad/s] > 0 of the smooth model tanh(qd/epsilon)",
 }
 
+#: What the widths of the ``[friction]`` section are, for messages.
+_FRICTION_WIDTHS = {
+    "rest_band": "the exact model's rest band delta in the NLP",
+    "smoothing": "the smoothing epsilon of the smooth model tanh(qd/epsilon)",
+}
+
 
 def _friction_from_dict(row: Any, source: str) -> FrictionModel:
     if not isinstance(row, Mapping):
@@ -284,14 +292,9 @@ def _friction_from_dict(row: Any, source: str) -> FrictionModel:
     values: dict[str, Any] = {"kind": kind}
     for name in ("rest_band", "smoothing"):
         if name in row:
-            value = row[name]
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value <= 0):
-                raise MotorTableError(
-                    source, None, f"friction.{name}",
-                    f"got {value!r}, expected {_FRICTION_FIELDS[name]}",
-                )
-            values[name] = float(value)
+            fail = functools.partial(MotorTableError, source, None, f"friction.{name}")
+            values[name] = check_number(row[name], "", fail, low=0.0, low_open=True,
+                                        unit="rad/s", expected=_FRICTION_WIDTHS[name])
     return FrictionModel(**values)
 
 

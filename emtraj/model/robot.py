@@ -2,8 +2,7 @@
 
 :func:`load_robot` resolves a source (:mod:`emtraj.model.sources`), reads and checks the URDF
 (:mod:`emtraj.model.urdf`) and completes the motor table from its transmissions; :class:`Robot`
-holds
-the result and the CasADi functions of its dynamics (eq. 5) and electro-mechanics (eq. 7).
+holds the result and the CasADi functions of its dynamics (eq. 5) and electro-mechanics (eq. 7).
 """
 
 from __future__ import annotations
@@ -24,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import MotorTableError, RobotDescriptionError, TaskError
+from ..support.parsing import check_number
 from ..support.progress import ProgressCallback, report, reporting
 from . import dynamics
 from .friction import DEFAULT_FRICTION, DEFAULT_SMOOTHING, FrictionModel
@@ -284,8 +284,7 @@ def load_robot(
 
     ``motors`` overrides the folder's ``motors.toml``: a path to a motor table or a
     :class:`~emtraj.model.motors.MotorTable`. Without a motor table the robot can be inspected and
-    its
-    dynamics evaluated, but not planned for under electro-mechanical limits.
+    its dynamics evaluated, but not planned for under electro-mechanical limits.
 
     The friction model is ``friction`` when given, else the smooth model tanh(q̇/ε) when
     ``friction_smoothing`` = ε [rad/s] is given, else the motor table's ``[friction]`` section,
@@ -333,61 +332,18 @@ def _load_robot(
     tree = read_urdf_xml(urdf_path)
     check_urdf(tree, urdf_path)
     model = build_model(urdf_path)
-    names, kinds = planned_joints(model, urdf_path)
-    mimics = mimic_joints(model, tree)
-    locks = dict(table.locked) if table is not None else {}
-    where = {name: f"{table.source}: [robot] locked" for name in locks} if table else {}
-    locks.update(lock)
-    where.update({name: lock_source for name in lock})
-    model, locked = lock_joints(model, names, locks, mimics, where)
-    if locked:
-        kept = [i for i, name in enumerate(names) if name not in locks]
-        names, kinds = tuple(names[i] for i in kept), tuple(kinds[i] for i in kept)
-        report("urdf", "locked " + ", ".join(f"{j.joint} = {j.value:g}" for j in locked))
-    held = {j.joint for j in locked}
-    mimics = tuple(m for m in mimics if m.follower not in held)
-
-    lower, upper = np.full(len(names), -np.inf), np.full(len(names), np.inf)
-    for i, (name, kind) in enumerate(zip(names, kinds, strict=True)):
-        jid = model.getJointId(name)
-        iq = model.joints[jid].idx_q
-        if kind != "continuous":
-            lower[i], upper[i] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
-            if not lower[i] < upper[i]:
-                raise RobotDescriptionError(
-                    f"{urdf_path}: joint '{name}': <limit lower upper> gives "
-                    f"[{lower[i]}, {upper[i]}]"
-                    ", expected lower < upper"
-                )
-    for mimic in mimics:  # the leader's range keeps every follower within its own limits
-        i = names.index(mimic.leader)
-        low, high = mimic.leader_range()
-        lower[i], upper[i] = max(lower[i], low), min(upper[i], high)
-        if not lower[i] < upper[i]:
-            raise RobotDescriptionError(
-                f"{urdf_path}: mimic joint '{mimic.follower}' (multiplier {mimic.multiplier:g}, "
-                f"offset {mimic.offset:g}) leaves its leader '{mimic.leader}' no range within "
-                "both joints' <limit lower upper>"
-            )
+    model, names, kinds, locked, mimics = _lock(model, tree, urdf_path, table, lock,
+                                                lock_source)
+    lower, upper = _position_limits(model, names, kinds, mimics, urdf_path)
     idx_v = [model.joints[model.getJointId(n)].idx_v for n in names]
     velocity = np.array([positive_or_inf(model.velocityLimit[i]) for i in idx_v])
     effort = np.array([positive_or_inf(model.effortLimit[i]) for i in idx_v])
     coulomb = np.array([model.friction[i] for i in idx_v], dtype=float)
     viscous = np.array([model.damping[i] for i in idx_v], dtype=float)
-
     if table is not None:
-        unplanned = {j.joint: (f"locked at {j.value:g}" if j.mimics is None
-                               else f"locked with its leader '{j.mimics}' at {j.value:g}")
-                     for j in locked}
-        unplanned.update({m.follower: f"a mimic of '{m.leader}', driven by its motor"
-                          for m in mimics})
-        table = complete_motor_table(table, names, tree, urdf_path, unplanned)
-        for i, motor in enumerate(table.motors):
-            model.armature[idx_v[i]] = motor.reflected_inertia
-            if motor.coulomb_friction is not None:
-                coulomb[i] = motor.coulomb_friction
-            if motor.viscous_friction is not None:
-                viscous[i] = motor.viscous_friction
+        # called here, not in a helper: its warnings' stacklevel is load_robot's caller
+        table = complete_motor_table(table, names, tree, urdf_path, _unplanned(locked, mimics))
+        _apply_motors(table, model, idx_v, coulomb, viscous)
 
     for array in (lower, upper, velocity, effort, coulomb, viscous):
         array.setflags(write=False)
@@ -411,11 +367,91 @@ def _load_robot(
     )
 
 
+def _lock(
+    model: pin.Model, tree: ET.Element, urdf_path: Path, table: MotorTable | None,
+    lock: Mapping[str, float], lock_source: str,
+) -> tuple[pin.Model, tuple[str, ...], tuple[str, ...], tuple[LockedJoint, ...],
+           tuple[MimicJoint, ...]]:
+    """The model with the joints the table's ``[robot] locked`` and ``lock`` hold (``lock``
+    last), the planned joints' names and kinds, the joints locked, and the mimics still moving.
+    """
+    names, kinds = planned_joints(model, urdf_path)
+    mimics = mimic_joints(model, tree)
+    locks = dict(table.locked) if table is not None else {}
+    where = {name: f"{table.source}: [robot] locked" for name in locks} if table else {}
+    locks.update(lock)
+    where.update({name: lock_source for name in lock})
+    model, locked = lock_joints(model, names, locks, mimics, where)
+    if locked:
+        kept = [i for i, name in enumerate(names) if name not in locks]
+        names, kinds = tuple(names[i] for i in kept), tuple(kinds[i] for i in kept)
+        report("urdf", "locked " + ", ".join(f"{j.joint} = {j.value:g}" for j in locked))
+    held = {j.joint for j in locked}
+    mimics = tuple(m for m in mimics if m.follower not in held)
+    return model, names, kinds, locked, mimics
+
+
+def _position_limits(
+    model: pin.Model, names: tuple[str, ...], kinds: tuple[str, ...],
+    mimics: tuple[MimicJoint, ...], urdf_path: Path,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The planned joints' position limits (±inf for a continuous joint), a mimic's leader's
+    narrowed to keep the follower within its own; RobotDescriptionError for an empty range.
+    """
+    lower, upper = np.full(len(names), -np.inf), np.full(len(names), np.inf)
+    for i, (name, kind) in enumerate(zip(names, kinds, strict=True)):
+        jid = model.getJointId(name)
+        iq = model.joints[jid].idx_q
+        if kind != "continuous":
+            lower[i], upper[i] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+            if not lower[i] < upper[i]:
+                raise RobotDescriptionError(
+                    f"{urdf_path}: joint '{name}': <limit lower upper> gives "
+                    f"[{lower[i]}, {upper[i]}]"
+                    ", expected lower < upper"
+                )
+    for mimic in mimics:  # the leader's range keeps every follower within its own limits
+        i = names.index(mimic.leader)
+        low, high = mimic.leader_range()
+        lower[i], upper[i] = max(lower[i], low), min(upper[i], high)
+        if not lower[i] < upper[i]:
+            raise RobotDescriptionError(
+                f"{urdf_path}: mimic joint '{mimic.follower}' (multiplier {mimic.multiplier:g}, "
+                f"offset {mimic.offset:g}) leaves its leader '{mimic.leader}' no range within "
+                "both joints' <limit lower upper>"
+            )
+    return lower, upper
+
+
+def _unplanned(locked: tuple[LockedJoint, ...],
+               mimics: tuple[MimicJoint, ...]) -> dict[str, str]:
+    """Why each joint with a motor row may not be planned: locked, or a mimic follower."""
+    unplanned = {j.joint: (f"locked at {j.value:g}" if j.mimics is None
+                           else f"locked with its leader '{j.mimics}' at {j.value:g}")
+                 for j in locked}
+    unplanned.update({m.follower: f"a mimic of '{m.leader}', driven by its motor"
+                      for m in mimics})
+    return unplanned
+
+
+def _apply_motors(table: MotorTable, model: pin.Model, idx_v: list[int], coulomb: np.ndarray,
+                  viscous: np.ndarray) -> None:
+    """The completed table's reflected inertias as the model's armature, and its friction,
+    where given, written into ``coulomb`` and ``viscous`` (in place).
+    """
+    for i, motor in enumerate(table.motors):
+        model.armature[idx_v[i]] = motor.reflected_inertia
+        if motor.coulomb_friction is not None:
+            coulomb[i] = motor.coulomb_friction
+        if motor.viscous_friction is not None:
+            viscous[i] = motor.viscous_friction
+
+
 def smooth_friction(epsilon: float) -> FrictionModel:
     """The smooth friction model tanh(q̇/ε), ε [rad/s] > 0 (a TaskError otherwise)."""
-    if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float)) or not epsilon > 0:
-        raise TaskError(f"friction smoothing ε must be > 0 rad/s, got {epsilon}")
-    return FrictionModel("smooth", smoothing=float(epsilon))
+    epsilon = check_number(epsilon, "friction smoothing ε", TaskError, low=0.0, low_open=True,
+                           unit="rad/s", expected="a width")
+    return FrictionModel("smooth", smoothing=epsilon)
 
 
 def complete_motor_table(

@@ -2,13 +2,12 @@
 
 One type, :class:`Signals`, holds them on a set of times, one row per time and one column per
 joint, with NumPy numbers (a plan evaluated, a dense audit) or CasADi expressions (the signals on
-an NLP's grid). :func:`evaluate_signals` computes the torques, currents, current rates and
-voltages from sampled kinematics; :func:`assemble_signals` adds the Coulomb friction of a
+an NLP's grid). :func:`evaluate_signals` computes the torques, currents, current rates and voltages
+from sampled kinematics; :func:`assemble_signals` adds the Coulomb friction of a
 :class:`~emtraj.model.friction.FrictionModel` and the rotors' reflected inertia J_m·N² of the motor
 data to the links' part (rigid body, viscous friction), for NumPy numbers and CasADi expressions
-alike. The current and the voltage are
-intervals (``current_lo`` ≤ I ≤ ``current_hi``) wherever the friction is (at rest under the
-exact model); ``current`` and ``voltage`` are the nominal values.
+alike. The current and the voltage are intervals (``current_lo`` ≤ I ≤ ``current_hi``) wherever the
+friction is (at rest under the exact model); ``current`` and ``voltage`` are the nominal values.
 """
 
 from __future__ import annotations

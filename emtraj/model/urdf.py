@@ -2,12 +2,11 @@
 ``<transmission>`` tags.
 
 Pinocchio is the one source of kinematics and dynamics; :mod:`emtraj.model.urdf_checks` checks the
-text
-first, so that a malformed or physically invalid tag is refused with a message naming the link or
-joint. Three things guard the build itself:
+text first, so that a malformed or physically invalid tag is refused with a message naming the link
+or joint. Three things guard the build itself:
 
 - the file is read bounded in size and parsed in one pass (expat, fed in pieces, re-scans a long
-  comment at every piece: a 50 MB comment took 35 s);
+  comment at every piece: quadratic in its length);
 - Pinocchio runs in a thread with a large stack: urdfdom and Pinocchio walk the kinematic tree
   recursively, and a chain of a few thousand fixed links overflows the default 8 MB stack (a
   segmentation fault with nothing printed);

@@ -9,11 +9,10 @@ The derivatives of the spline NLP are CasADi's own or emtraj's pointwise
 (:mod:`emtraj.transcription.pointwise`) or structured ones
 (:mod:`emtraj.transcription.structured`); ``derivatives="auto"`` takes the fastest one that
 applies: pointwise on a B-spline family whose rows are all one grid point's (the adaptive
-levels; ``benchmarks/benchmark_pointwise.py``: on the SCARA at 48 spans a 7x cheaper Hessian and
-2.5x cheaper Jacobian than CasADi's, with no symbolic differentiation per level; on the UR5 at
-24 spans 2x and 2.3x cheaper than the structured ones), else by a rule measured with
-``benchmarks/benchmark_scaling.py``: structured with IPOPT for more than
-:data:`STRUCTURED_MIN_DOF` − 1 joints.
+levels: cheaper than both others, with no symbolic differentiation per level), else structured
+with IPOPT from :data:`STRUCTURED_MIN_DOF` joints on. Both rules are measured by
+``benchmarks/benchmark_pointwise.py`` and ``benchmarks/benchmark_scaling.py``
+(``docs/benchmarks.md``).
 """
 
 from __future__ import annotations
@@ -33,8 +32,8 @@ DERIVATIVES = ("auto", "pointwise", "structured", "casadi")
 #: larger robots keep the mapped MX graph (expanding them takes longer than it saves).
 EXPAND_MAX_DOF = 3
 
-#: ``derivatives="auto"`` uses the structured derivatives with IPOPT from this many joints on
-#: (UR5, 6 joints: 3–4× less time per iteration; SCARA, 2 joints: CasADi's own are faster).
+#: ``derivatives="auto"`` uses the structured derivatives with IPOPT from this many joints on;
+#: on fewer joints CasADi's own are faster (``docs/benchmarks.md``).
 STRUCTURED_MIN_DOF = 4
 
 #: IPOPT on the spline NLP.
@@ -60,9 +59,8 @@ REFERENCE_IPOPT_OPTIONS: dict[str, Any] = dict(IPOPT_OPTIONS, max_iter=3000)
 #: Added on a refined mesh, which starts from the previous mesh's primal and dual solution: small
 #: pushes off the bounds keep IPOPT near that solution, and with the multipliers given, the
 #: adaptive barrier update starts from the small complementarity there instead of re-centring.
-#: On the SCARA (N = 160 -> 320, tasks 1 and 2) this takes 44–69 iterations; a cold start from
-#: the same primal point did not converge in 3000 (200 s), so a failed refinement is not retried
-#: cold.
+#: A cold start from the same primal point may not converge at all, so a failed refinement is not
+#: retried cold (``docs/reference.md``).
 WARM_START_OPTIONS: dict[str, Any] = {
     "warm_start_init_point": "yes",
     "warm_start_bound_push": 1e-6,
@@ -73,9 +71,8 @@ WARM_START_OPTIONS: dict[str, Any] = {
 }
 
 #: MUMPS's pivot tolerance on a B-spline family's NLP (IPOPT's default 1e-6; IPOPT raises it
-#: again when a solve is inaccurate): fewer pivots for stability keep more of the band. UR5 base
-#: swing, 12 spans: 285 iterations at 94 ms instead of 332 at 113 ms; SCARA task 2 at μ = 1:
-#: 1.0047 x optimum in 44.9 s instead of 1.0063 in 49.2 s (side by side, load 2).
+#: again when a solve is inaccurate): fewer pivots for stability keep more of the band, for
+#: fewer and cheaper iterations (``docs/adaptive.md``, M10).
 BANDED_IPOPT_OPTIONS: dict[str, Any] = {"mumps_pivtol": 1e-8}
 
 #: MUMPS's METIS ordering, with the structured derivatives: the default ordering of these KKT
@@ -153,15 +150,10 @@ def spline_nlpsol_options(
 
 #: What :func:`emtraj.optimality_gap` adds on the reference's refined meshes (besides
 #: :data:`WARM_START_OPTIONS`): the barrier parameter starts at 1e-6 and decreases
-#: monotonically, instead of IPOPT's adaptive rule re-centring from the warm start. The gap needs
-#: T (or J) only: on a degenerate optimum this ends nearer the warm start (the double integrator
-#: at N = 80: T 8e-8 higher, its current-bound multipliers summing to 0.4 % less than T/2), so
-#: :func:`emtraj.reference_solution` keeps IPOPT's adaptive rule by default, for its binding
-#: report. Measured side by side (reference_solution, settling on):
-#: UR5 base swing, the plan's warm start, N = 20 → 40 → 80: 126 / 144 / 221 iterations (44 s)
-#: against 126 / 244 / 534 (100 s); SCARA task 1, μ = 1, N = 20 … 320: 694 iterations (26.5 s)
-#: against 1 025 (44 s), task 2: 756 (18 s) against 962 (25 s); the same T to 6 digits, and J
-#: at μ = 0.6 to 1e-5 (125–160 iterations against 159–205).
+#: monotonically, instead of IPOPT's adaptive rule re-centring from the warm start: far fewer
+#: iterations for the same T (or J), which is all the gap needs. On a degenerate optimum it ends
+#: nearer the warm start, with multipliers slightly off, so :func:`emtraj.reference_solution`
+#: keeps IPOPT's adaptive rule by default, for its binding report (``docs/reference.md``).
 REFINED_MESH_IPOPT_OPTIONS: dict[str, Any] = {"mu_strategy": "monotone", "mu_init": 1e-6}
 
 

@@ -10,8 +10,7 @@
 objects, the bounds on T_f, the task validation, the parameter layout and the sampled signals
 the constraints and the cost read. A transcription (:mod:`emtraj.transcription`) decides how
 q(t) becomes NLP variables; a strategy (:mod:`emtraj.planning.planner`,
-:mod:`emtraj.reference.refinement`) how the
-NLPs are solved.
+:mod:`emtraj.reference.refinement`) how the NLPs are solved.
 """
 
 from __future__ import annotations

@@ -13,9 +13,12 @@ import numpy as np
 
 from ..audit.binding import BindingSpan, binding_spans
 from ..audit.dense import (
+    KINEMATICS,
     Audit,
+    KinematicsAt,
     audit_trajectory,
     constraint_ratios,
+    spline_evaluator,
     spline_kinematics,
     trajectory_samples,
 )
@@ -177,9 +180,24 @@ def audited(source: ProblemSource, problem: SplineTranscription, task: Task, res
     """
     points = waypoints(task, result.free_points, source.robot)
     kinematics = spline_kinematics(problem.spline, points, result.duration, problem.n_points)
+    exact = spline_evaluator(problem.spline, points, result.duration)
     audit = audit_trajectory(source.robot, kinematics, motors, source.constraints, mu=task.mu,
-                             friction=source.audit_friction)
-    return audit, points, kinematics
+                             friction=source.audit_friction, between=exact)
+    return audit, points, with_peaks(kinematics, audit, exact)
+
+
+def with_peaks(kinematics: dict[str, np.ndarray], audit: Audit, exact: KinematicsAt
+               ) -> dict[str, np.ndarray]:
+    """The audit grid's kinematics with the instant of every limit exceeded between its samples
+    added (the refined peaks, :mod:`emtraj.audit.peaks`), so that a repair that reads the grid
+    sees them.
+    """
+    t = kinematics["t"]
+    peaks = np.setdiff1d([c.time for c in audit.violations if not c.over_the_move], t)
+    if peaks.size == 0:
+        return kinematics
+    times = np.union1d(t, peaks)
+    return {"t": times} | dict(zip(KINEMATICS, exact(times), strict=True))
 
 
 def local_scale(source: ProblemSource, problem: SplineTranscription,

@@ -7,10 +7,9 @@ fine mesh (:mod:`emtraj.transcription.mesh`), so that a user can see how far a s
 from the optimum. This module is the strategy over that transcription: mesh refinement doubles N
 (20, 40, 80, … up to a cap) and warm-starts each mesh from the previous one
 (:mod:`emtraj.reference.warm_start`) until T changes by less than ``rel_tol`` between two meshes.
-IPOPT
-solves each mesh; for μ near 1 it minimises (1 − ε) T + ε E with ε =
-:data:`MIN_TIME_REGULARISATION`, which makes the minimum-time solution unique and costs at most
-ε·E in T.
+IPOPT solves each mesh; for μ near 1 it minimises (1 − ε) T + ε E with
+ε = :data:`MIN_TIME_REGULARISATION`, which makes the minimum-time solution unique and costs at
+most ε·E in T.
 
 The reference is an approximate lower bound, not a certified one: its constraints hold at the
 nodes only, and a finite mesh lies above its limit by O(h). ``docs/reference.md`` gives the
@@ -23,11 +22,10 @@ measurements on the SCARA.
 from __future__ import annotations
 
 import dataclasses
-import time
 import warnings
 import weakref
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,6 +38,7 @@ from ..model.robot import Robot
 from ..model.signals import evaluate_signals
 from ..ocp import DURATION_BOUNDS, OptimalControlProblem, Task
 from ..ocp.options import merged
+from ..support import clock
 from ..transcription import MeshRun, MeshTranscription, evaluate_piecewise
 from ..transcription.deadline import CONVERGED, VALUE_SETTLED
 from .warm_start import (
@@ -58,10 +57,9 @@ __all__ = [
 #: For μ near 1 the NLP minimises (1 − ε) T + ε E (E: the electrical term of eq. 12) with this
 #: ε instead of T alone. A minimum-time optimum is not unique where a joint is not limiting (any
 #: motion of it that stays within its limits is optimal), and IPOPT then wanders along those flat
-#: directions on fine meshes: at N = 320 on the SCARA's task 2, 102 iterations (5.8 s) without
-#: ε, 45 (2.6 s) with it. It raises T by at most ε / (1 − ε) · E, < 1e-4 s on the SCARA
-#: (measured: +1.9e-6 s on task 2, +3.1e-6 s on task 1, 0 on task 3); ``regularisation=0`` in
-#: :func:`reference_solution` solves for T alone.
+#: directions on fine meshes. It raises T by at most ε / (1 − ε) · E (both measured in
+#: ``docs/reference.md``); ``regularisation=0`` in :func:`reference_solution` solves for T
+#: alone.
 MIN_TIME_REGULARISATION = 1e-4
 
 #: The statuses of a mesh run that the reference takes: IPOPT's converged ones, and a run ended
@@ -69,10 +67,9 @@ MIN_TIME_REGULARISATION = 1e-4
 MESH_CONVERGED = frozenset(CONVERGED | {VALUE_SETTLED})
 
 #: A refined mesh (2N intervals) is not started within a time budget when the time spent plus
-#: this many times the last mesh's would exceed it: twice the points per iteration. Its
-#: iterations vary: on the UR5 base swing, from the plan, 4.2, 7.4 and 35 s on 20, 40 and 80
-#: intervals (another run 2.2, 17.7, 40 s), so a mesh may still be cut by the budget; a larger
-#: factor (4 was tried) stops after a slow cold first mesh whose successor would have fit.
+#: this many times the last mesh's would exceed it: twice the points per iteration. A mesh's
+#: iterations vary from run to run, so a mesh may still be cut by the budget; a larger factor
+#: stops after a slow cold first mesh whose successor would have fit (``docs/reference.md``).
 REFINEMENT_GROWTH = 2.0
 
 #: The former name of the mesh transcription.
@@ -271,8 +268,25 @@ def reference_solution(
         InfeasibleTrajectoryError: IPOPT fails on the first mesh. If a finer mesh fails, the
             last mesh that succeeded is returned with ``converged=False`` (and a RuntimeWarning).
     """
-    started = time.perf_counter()
+    budget = clock.Budget.start(max_wall_time)
     first_intervals, max_intervals = int(first_intervals), int(max_intervals)
+    _check_refinement(first_intervals, max_intervals, rel_tol, max_wall_time, compare,
+                      regularisation)
+    ocp = OptimalControlProblem(robot, tuple(constraints), DURATION_BOUNDS)
+    motors = ocp.motors(motors)
+    task = ocp.task(start, goal, mu, motors)
+    refinement = _Refinement(
+        robot=robot, constraints=constraints, task=task, motors=motors,
+        weight=min(task.mu, 1.0 - regularisation), initial=initial,
+        solver_options=solver_options, refined_solver_options=refined_solver_options,
+        settle=settle, compare=compare, rel_tol=rel_tol, budget=budget,
+    )
+    return refinement.refine(first_intervals, max_intervals)
+
+
+def _check_refinement(first_intervals: int, max_intervals: int, rel_tol: float,
+                      max_wall_time: float | None, compare: str, regularisation: float) -> None:
+    """A :class:`TaskError` for a bad option of :func:`reference_solution`."""
     if first_intervals < 2:
         raise TaskError(f"first_intervals must be >= 2, got {first_intervals}")
     if max_intervals < first_intervals:
@@ -287,35 +301,81 @@ def reference_solution(
         raise TaskError(f"compare must be 'duration' or 'cost', got {compare!r}")
     if not 0.0 <= regularisation < 1.0:
         raise TaskError(f"regularisation must be in [0, 1), got {regularisation}")
-    ocp = OptimalControlProblem(robot, tuple(constraints), DURATION_BOUNDS)
-    motors = ocp.motors(motors)
-    task = ocp.task(start, goal, mu, motors)
-    weight = min(task.mu, 1.0 - regularisation)
-    deadline = None if max_wall_time is None else started + max_wall_time
 
-    meshes: list[MeshResult] = []
+
+@dataclass
+class _Refinement:
+    """The state of :func:`reference_solution`'s mesh refinement: what it solves, with what, and
+    every mesh tried so far. :meth:`refine` is the loop: :meth:`solve_mesh`, then :meth:`keep`
+    its run, until one of them or :meth:`next_mesh_fits` ends it; :meth:`finish` gives the result.
+    """
+
+    robot: Robot
+    constraints: Sequence[Constraint]
+    task: Task
+    motors: MotorParameters
+    weight: float
+    """The weight of T in the NLP's objective: μ, at most 1 − ε (the regularisation)."""
+    initial: Any
+    solver_options: Mapping[str, Any] | None
+    refined_solver_options: Mapping[str, Any] | None
+    settle: bool
+    compare: str
+    rel_tol: float
+    budget: clock.Budget
+    """``max_wall_time`` from the call's start (its deadline stops every IPOPT run)."""
+    meshes: list[MeshResult] = field(default_factory=list)
+    """Every mesh tried, coarsest first."""
     best: ReferenceSolution | None = None
+    """The finest mesh's solution so far."""
     previous: tuple[MeshTranscription, MeshRun] | None = None
-    converged = False
-    intervals = first_intervals
-    while intervals <= max_intervals:
-        built = time.perf_counter()
-        mesh = reference_problem(robot, intervals, constraints)
-        build_time = time.perf_counter() - built
+    """The finest mesh solved and its run (the next mesh's warm start)."""
+    converged: bool = False
+
+    def refine(self, first_intervals: int, max_intervals: int) -> ReferenceSolution:
+        """Solve meshes of ``first_intervals``, twice, four times … as many intervals (at most
+        ``max_intervals``) until one fails, T or J settles, or the next would end past the
+        budget; then :meth:`finish`.
+        """
+        intervals = first_intervals
+        while intervals <= max_intervals:
+            if not self.keep(*self.solve_mesh(intervals)):
+                break
+            intervals *= 2
+            if not self.next_mesh_fits():
+                break
+        return self.finish()
+
+    def start_point(self, mesh: MeshTranscription) -> tuple[Any, Any, Any, Any]:
+        """x0, λ_x0, λ_g0 and the solver options of ``mesh``: the first mesh from
+        :func:`_initial_guess` (no multipliers), a finer one warm-started from the finest solved.
+        """
         lam_x0 = lam_g0 = None
-        if previous is None or best is None:
-            duration, z, w = _initial_guess(mesh, task, motors, initial)
+        if self.previous is None or self.best is None:
+            duration, z, w = _initial_guess(mesh, self.task, self.motors, self.initial)
         else:
+            best, previous = self.best, self.previous
             duration, z, w = resample(best.t / best.duration, best.duration, best.normalised(),
                                       mesh.nodes)
             lam_x0, lam_g0 = transfer_multipliers(
                 mesh, previous[0], previous[1].lam_x, previous[1].lam_g
             )
-        x0 = mesh.pack(duration, z, w, task.mu, motors)
-        options = (solver_options if lam_x0 is None
-                   else merged(refined_solver_options or {}, solver_options))
-        run = mesh.solve(task, weight, motors, x0, lam_x0, lam_g0, options, settle=settle,
-                         deadline=deadline)
+        x0 = mesh.pack(duration, z, w, self.task.mu, self.motors)
+        options = (self.solver_options if lam_x0 is None
+                   else merged(self.refined_solver_options or {}, self.solver_options))
+        return x0, lam_x0, lam_g0, options
+
+    def solve_mesh(self, intervals: int) -> tuple[MeshTranscription, MeshRun, MeshResult]:
+        """Build (or reuse) the mesh of ``intervals`` intervals and run IPOPT on it, recorded in
+        :attr:`meshes`.
+        """
+        built = clock.now()
+        mesh = reference_problem(self.robot, intervals, self.constraints)
+        build_time = clock.now() - built
+        x0, lam_x0, lam_g0, options = self.start_point(mesh)
+        task = self.task
+        run = mesh.solve(task, self.weight, self.motors, x0, lam_x0, lam_g0, options,
+                         settle=self.settle, deadline=self.budget.deadline)
         cost = float(task.mu * run.x[0] + (1.0 - task.mu) * run.energy)
         result = MeshResult(
             intervals=intervals, duration=float(run.x[0]), cost=cost, energy=run.energy,
@@ -323,42 +383,60 @@ def reference_solution(
             build_time=run.build_time + build_time, solve_time=run.solve_time,
             warm_start=run.warm_start,
         )
-        meshes.append(result)
+        self.meshes.append(result)
+        return mesh, run, result
+
+    def keep(self, mesh: MeshTranscription, run: MeshRun, result: MeshResult) -> bool:
+        """Take a mesh's run as the finest solution; False when the refinement ends with it
+        (it failed, or T or J settled), True to refine on.
+
+        Raises:
+            InfeasibleTrajectoryError: The first mesh failed.
+        """
         if run.status not in MESH_CONVERGED:
-            if best is None:
+            if self.best is None:
                 raise InfeasibleTrajectoryError(
-                    f"the reference NLP (jerk on {intervals} intervals, eq. 14 at the nodes) did "
-                    f"not converge: IPOPT status {result.status} after {result.iterations} "
-                    "iterations. Check that the task is feasible: plan it with emtraj.plan "
-                    "first and pass the plan as initial=",
-                    statuses=[m.status for m in meshes],
+                    f"the reference NLP (jerk on {result.intervals} intervals, eq. 14 at the "
+                    f"nodes) did not converge: IPOPT status {result.status} after "
+                    f"{result.iterations} iterations. Check that the task is feasible: plan it "
+                    "with emtraj.plan first and pass the plan as initial=",
+                    statuses=[m.status for m in self.meshes],
                 )
-            if deadline is not None and time.perf_counter() >= deadline:
-                break  # the budget ended this mesh: the coarser one stands, not converged
+            if clock.passed(self.budget.deadline):
+                return False  # the budget ended this mesh: the coarser one stands, not converged
             warnings.warn(
-                f"the reference NLP on {intervals} intervals did not converge (IPOPT status "
-                f"{result.status}); returning the {best.intervals}-interval result",
-                RuntimeWarning, stacklevel=2,
+                f"the reference NLP on {result.intervals} intervals did not converge (IPOPT "
+                f"status {result.status}); returning the {self.best.intervals}-interval result",
+                RuntimeWarning, stacklevel=4,  # reference_solution's caller (via refine)
             )
-            break
-        coarser = best
-        best = _result(mesh, run, cost, motors, task)
-        previous = (mesh, run)
+            return False
+        coarser = self.best
+        self.best = _result(mesh, run, result.cost, self.motors, self.task)
+        self.previous = (mesh, run)
         if coarser is not None:
-            new, old = getattr(best, compare), getattr(coarser, compare)
-            if abs(new - old) < rel_tol * abs(old):
-                converged = True
-                break
-        intervals *= 2
-        if deadline is not None:
-            last = result.build_time + result.solve_time
-            if time.perf_counter() + REFINEMENT_GROWTH * last > deadline:
-                break
-    if best is None:  # max_intervals >= first_intervals: the loop ran at least once
-        raise InfeasibleTrajectoryError("the reference solved no mesh")
-    history = tuple((m.intervals, m.duration, m.cost) for m in meshes
-                    if m.status in MESH_CONVERGED)
-    return dataclasses.replace(
-        best, history=history, solve_time=time.perf_counter() - started, converged=converged,
-        meshes=tuple(meshes),
-    )
+            new, old = getattr(self.best, self.compare), getattr(coarser, self.compare)
+            if abs(new - old) < self.rel_tol * abs(old):
+                self.converged = True
+                return False
+        return True
+
+    def next_mesh_fits(self) -> bool:
+        """Whether a mesh twice as fine as the last is expected to end within the budget (its
+        time :data:`REFINEMENT_GROWTH` times the last mesh's); always without a budget.
+        """
+        deadline = self.budget.deadline
+        if deadline is None:
+            return True
+        last = self.meshes[-1].build_time + self.meshes[-1].solve_time
+        return not clock.now() + REFINEMENT_GROWTH * last > deadline
+
+    def finish(self) -> ReferenceSolution:
+        """The finest solution, with the history of every mesh and the total wall time."""
+        if self.best is None:  # max_intervals >= first_intervals: a mesh was tried
+            raise InfeasibleTrajectoryError("the reference solved no mesh")
+        history = tuple((m.intervals, m.duration, m.cost) for m in self.meshes
+                        if m.status in MESH_CONVERGED)
+        return dataclasses.replace(
+            self.best, history=history, solve_time=clock.now() - self.budget.started,
+            converged=self.converged, meshes=tuple(self.meshes),
+        )

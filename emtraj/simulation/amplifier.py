@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.motors import MotorParameters
+from ..support.parsing import check_number
 from .errors import SimulationInputError
 
 
@@ -45,10 +46,8 @@ class CurrentLoop:
     @classmethod
     def from_motors(cls, motors: MotorParameters, bandwidth_hz: float) -> CurrentLoop:
         """The amplifiers of ``motors`` with current loops of ``bandwidth_hz`` [Hz] > 0."""
-        if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0):
-            raise SimulationInputError(
-                f"current-loop bandwidth {bandwidth_hz} Hz: expected a finite bandwidth > 0 Hz"
-            )
+        bandwidth_hz = check_number(bandwidth_hz, "current-loop bandwidth", SimulationInputError,
+                                    low=0.0, low_open=True, unit="Hz", expected="a bandwidth")
         return cls(
             bandwidth_hz=float(bandwidth_hz), omega=2 * math.pi * float(bandwidth_hz),
             resistance=np.asarray(motors.resistance, float),

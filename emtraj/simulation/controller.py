@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..model.motors import MotorParameters
+from ..support.parsing import check_number
 from .errors import SimulationInputError
 from .models import ConfigurationMap
 
@@ -59,10 +60,9 @@ class ComputedTorqueGains:
         """Gains placing every pole of the error dynamics at −ω, ω = 2π·``bandwidth_hz``: the
         triple pole (s + ω)³ with the integral, the double pole (s + ω)² without.
         """
-        if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0):
-            raise SimulationInputError(
-                f"bandwidth {bandwidth_hz} Hz: expected a finite position-loop bandwidth > 0 Hz"
-            )
+        bandwidth_hz = check_number(bandwidth_hz, "position-loop bandwidth",
+                                    SimulationInputError, low=0.0, low_open=True, unit="Hz",
+                                    expected="a bandwidth")
         w = 2 * math.pi * bandwidth_hz
         if integral:
             return cls(kp=3 * w**2, kd=3 * w, ki=w**3, bandwidth_hz=float(bandwidth_hz))

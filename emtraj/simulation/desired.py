@@ -18,7 +18,6 @@ time T_f) it holds its last position at rest, as a plan holds its goal.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 from scipy.interpolate import BPoly, CubicHermiteSpline, make_interp_spline
 
 from ..io.sampled import read_trajectory_columns
+from ..support.parsing import check_number
 from .errors import SimulationInputError
 
 if TYPE_CHECKING:
@@ -74,8 +74,8 @@ class DesiredTrajectory:
         """The same path played ``speed`` times as fast: q(t) = q_d(s t), q̇ = s q̇_d(s t),
         q̈ = s² q̈_d(s t), over T_f / s. ``speed`` > 1 is faster.
         """
-        if not (math.isfinite(speed) and speed > 0):
-            raise SimulationInputError(f"time scaling: speed {speed} must be a finite number > 0")
+        speed = check_number(speed, "time scaling: speed", SimulationInputError, low=0.0,
+                             low_open=True, expected="a speed factor")
         inner = self.evaluator
 
         def scaled(t: np.ndarray) -> Kinematics:

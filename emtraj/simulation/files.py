@@ -9,7 +9,6 @@ CSV columns (SI units, every float exact): ``t`` [s], then per joint
 from __future__ import annotations
 
 import csv
-import math
 import os
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
@@ -17,6 +16,7 @@ from typing import IO, TYPE_CHECKING
 import numpy as np
 
 from ..support.files import atomic_write, atomic_write_text
+from ..support.parsing import check_number
 from .errors import SimulationInputError
 
 if TYPE_CHECKING:
@@ -29,8 +29,8 @@ CSV_SIGNALS = ("q_desired", "q", "error", "qd_desired", "qd", "current_reference
 
 def simulation_table(result: SimulationResult, rate_hz: float) -> tuple[list[str], np.ndarray]:
     """(header, rows) of the signals every k-th step, k = round(1 / (rate_hz·h)) >= 1."""
-    if not (math.isfinite(rate_hz) and rate_hz > 0):
-        raise SimulationInputError(f"CSV rate {rate_hz} Hz: expected a rate > 0 Hz")
+    rate_hz = check_number(rate_hz, "CSV rate", SimulationInputError, low=0.0, low_open=True,
+                           unit="Hz", expected="a rate")
     every = max(1, round(1.0 / (rate_hz * result.step_s)))
     rows = np.arange(0, len(result.t), every)
     if rows[-1] != len(result.t) - 1:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.motors import MotorParameters
+from ..support.parsing import check_number
 from .errors import SimulationInputError
 from .plant import RobotPlant
 
@@ -55,8 +56,8 @@ def integration_step(
         largest = min(tau / STEPS_PER_TIME_CONSTANT, MAX_LOOP_PHASE_PER_STEP / loop_omega,
                       period_s)
     else:
-        if not (math.isfinite(step_s) and step_s > 0):
-            raise SimulationInputError(f"integration step {step_s} s: expected a step > 0 s")
+        step_s = check_number(step_s, "integration step", SimulationInputError, low=0.0,
+                              low_open=True, unit="s", expected="a step")
         if step_s > period_s * (1 + 1e-12):
             raise SimulationInputError(
                 f"controller rate {1 / period_s:g} Hz is above the integrator's rate "

@@ -8,11 +8,10 @@ the URDF's inertial parameters.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
+from ..support.parsing import check_number
 from .errors import SimulationInputError
 
 
@@ -21,11 +20,8 @@ def scaled_inertia_model(model: pin.Model, scale: float) -> pin.Model:
     (the centres of mass unchanged): M(q), C(q, q̇) and G(q) all scale by ``scale``, the
     armature J_m·N² does not.
     """
-    if not (math.isfinite(scale) and scale > 0):
-        raise SimulationInputError(
-            f"inertia scale {scale}: expected a finite factor > 0 (1: the controller's model is "
-            "the URDF's)"
-        )
+    scale = check_number(scale, "inertia scale", SimulationInputError, low=0.0, low_open=True,
+                         expected="a factor of the URDF's inertial parameters")
     scaled = model.copy()
     for i in range(len(scaled.inertias)):
         inertia = scaled.inertias[i]
@@ -44,8 +40,8 @@ def with_payload(model: pin.Model, mass: float, frame: str | None = None) -> pin
     """A copy of ``model`` carrying a point mass ``mass`` [kg] at the origin of ``frame``
     (default: :func:`default_payload_frame`), rigidly attached to that frame's joint.
     """
-    if not (math.isfinite(mass) and mass >= 0):
-        raise SimulationInputError(f"payload {mass} kg: expected a finite mass >= 0 kg")
+    mass = check_number(mass, "payload", SimulationInputError, low=0.0, unit="kg",
+                        expected="a mass")
     frame = frame or default_payload_frame(model)
     if not model.existFrame(frame):
         names = ", ".join(str(f.name) for f in model.frames)

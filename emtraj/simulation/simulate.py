@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..planning.solution import Solution
+from ..support.parsing import check_number
 from .amplifier import CurrentLoop
 from .controller import ComputedTorqueController, ComputedTorqueGains
 from .desired import DesiredTrajectory
@@ -40,6 +41,7 @@ from .plots import plot_simulation
 from .report import SimulationReport, joint_reports
 
 if TYPE_CHECKING:
+    from ..model.motors import MotorParameters
     from ..model.robot import Robot
 
 #: Default controller rate [Hz]: the paper's (sec. V).
@@ -161,12 +163,32 @@ def simulate(
     """
     desired, robot = _desired_and_robot(trajectory, robot)
     motors = robot.motor_parameters
-    n = robot.dof
+    _check_rates(controller_rate_hz, bandwidth_hz, current_loop_bandwidth_hz, duration_after_s)
+    options = _Options(
+        controller_rate_hz=controller_rate_hz, bandwidth_hz=bandwidth_hz,
+        current_loop_bandwidth_hz=current_loop_bandwidth_hz, integral=integral,
+        inertia_scale=inertia_scale, payload=payload, payload_frame=payload_frame,
+        duration_after_s=duration_after_s, step_s=step_s,
+        friction_compensation=friction_compensation, gear_model=gear_model,
+        anti_windup=anti_windup, stick_velocity=stick_velocity,
+    )
+    loop = _ClosedLoop.build(robot, motors, desired.duration, options)
+    t = np.arange(loop.steps + 1) * loop.h
+    q_des, qd_des, qdd_des = desired.evaluate(t)
+    q0, v0 = _start(initial_position, robot, q_des, qd_des)
+    record, wall = loop.run(q0, v0, q_des, qd_des, qdd_des)
+    return _result(desired, robot, motors, loop, options, t, (q_des, qd_des, qdd_des), record,
+                   wall)
+
+
+def _check_rates(controller_rate_hz: float, bandwidth_hz: float,
+                 current_loop_bandwidth_hz: float, duration_after_s: float) -> None:
+    """A :class:`SimulationInputError` for a bad rate or time of :func:`simulate`."""
     for name, value in (("controller rate", controller_rate_hz),
                         ("position-loop bandwidth", bandwidth_hz),
                         ("current-loop bandwidth", current_loop_bandwidth_hz)):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise SimulationInputError(f"{name} {value} Hz: expected a finite rate > 0 Hz")
+        check_number(value, name, SimulationInputError, low=0.0, low_open=True, unit="Hz",
+                     expected="a rate")
     if not bandwidth_hz < controller_rate_hz / 2:
         raise SimulationInputError(
             f"position-loop bandwidth {bandwidth_hz:g} Hz is above the Nyquist rate "
@@ -178,122 +200,201 @@ def simulate(
             f"position-loop bandwidth {bandwidth_hz:g} Hz is not below the current-loop "
             f"bandwidth {current_loop_bandwidth_hz:g} Hz; the inner loop must be the faster"
         )
-    if not (math.isfinite(duration_after_s) and duration_after_s >= 0):
-        raise SimulationInputError(
-            f"time after the move {duration_after_s} s: expected a finite time >= 0 s"
+    check_number(duration_after_s, "time after the move", SimulationInputError, low=0.0,
+                 unit="s", expected="a time")
+
+
+@dataclass(frozen=True)
+class _Options:
+    """The settings :func:`simulate` was given (see its docstring), but the initial position."""
+
+    controller_rate_hz: float
+    bandwidth_hz: float
+    current_loop_bandwidth_hz: float
+    integral: bool
+    inertia_scale: float
+    payload: float | None
+    payload_frame: str | None
+    duration_after_s: float
+    step_s: float | None
+    friction_compensation: str
+    gear_model: str
+    anti_windup: bool
+    stick_velocity: float
+
+
+@dataclass(frozen=True, eq=False)
+class _ClosedLoop:
+    """The plant, amplifiers and controller of a run, and its time steps."""
+
+    plant: RobotPlant
+    controller: ComputedTorqueController
+    amplifier: CurrentLoop
+    gains: ComputedTorqueGains
+    period: float
+    """The controller period T_c [s]."""
+    h: float
+    """The integration step [s]."""
+    per_period: int
+    """Integration steps per controller period."""
+    ticks: int
+    """Controller periods simulated (the last tick, at ``ticks`` · T_c, is recorded too)."""
+    payload_kg: float
+
+    @property
+    def steps(self) -> int:
+        """Integration steps simulated."""
+        return self.ticks * self.per_period
+
+    @classmethod
+    def build(cls, robot: Robot, motors: MotorParameters, duration: float,
+              options: _Options) -> _ClosedLoop:
+        """The loop that plays a move of ``duration`` [s] on ``robot`` with ``options``;
+        SimulationInputError for a step, or a number of steps, the integrator cannot take.
+        """
+        payload, payload_frame = options.payload, options.payload_frame
+        payload_kg = 0.0 if payload is None else float(payload)
+
+        gains = ComputedTorqueGains.critically_damped(options.bandwidth_hz,
+                                                      integral=options.integral)
+        period = 1.0 / options.controller_rate_hz
+        amplifier = CurrentLoop.from_motors(motors, options.current_loop_bandwidth_hz)
+        h, per_period = integration_step(period, motors, amplifier.omega, options.step_s)
+        ticks = max(1, math.ceil((duration + options.duration_after_s) / period - 1e-9))
+        steps = ticks * per_period
+        if steps > MAX_STEPS:
+            raise SimulationInputError(
+                f"the simulation would take {steps} integration steps of {h:g} s (more than "
+                f"{MAX_STEPS}); shorten the trajectory, lower the current-loop bandwidth or pass "
+                "a larger step_s"
+            )
+
+        plant_model = robot.model if not payload_kg else with_payload(robot.model, payload_kg,
+                                                                       payload_frame)
+        plant = RobotPlant(
+            plant_model, motors, robot.coulomb_friction, robot.viscous_friction,
+            gear_model=options.gear_model, stick_velocity=options.stick_velocity,
+            stick_time_constant=max(DEFAULT_STICK_TIME_CONSTANT, 5 * h),
         )
-    payload_kg = 0.0 if payload is None else float(payload)
-
-    gains = ComputedTorqueGains.critically_damped(bandwidth_hz, integral=integral)
-    period = 1.0 / controller_rate_hz
-    amplifier = CurrentLoop.from_motors(motors, current_loop_bandwidth_hz)
-    h, per_period = integration_step(period, motors, amplifier.omega, step_s)
-    ticks = max(1, math.ceil((desired.duration + duration_after_s) / period - 1e-9))
-    steps = ticks * per_period
-    if steps > MAX_STEPS:
-        raise SimulationInputError(
-            f"the simulation would take {steps} integration steps of {h:g} s (more than "
-            f"{MAX_STEPS}); shorten the trajectory, lower the current-loop bandwidth or pass a "
-            "larger step_s"
+        controller = ComputedTorqueController(
+            scaled_inertia_model(robot.model, options.inertia_scale), gains, motors,
+            robot.coulomb_friction, robot.viscous_friction, robot.friction_smoothing, period,
+            friction_compensation=options.friction_compensation,
+            anti_windup=options.anti_windup,
         )
+        return cls(plant, controller, amplifier, gains, period, h, per_period, ticks,
+                   payload_kg)
 
-    plant_model = robot.model if not payload_kg else with_payload(robot.model, payload_kg,
-                                                                   payload_frame)
-    plant = RobotPlant(
-        plant_model, motors, robot.coulomb_friction, robot.viscous_friction,
-        gear_model=gear_model, stick_velocity=stick_velocity,
-        stick_time_constant=max(DEFAULT_STICK_TIME_CONSTANT, 5 * h),
-    )
-    controller = ComputedTorqueController(
-        scaled_inertia_model(robot.model, inertia_scale), gains, motors,
-        robot.coulomb_friction, robot.viscous_friction, robot.friction_smoothing, period,
-        friction_compensation=friction_compensation, anti_windup=anti_windup,
-    )
+    def run(self, q0: np.ndarray, v0: np.ndarray, q_des: np.ndarray, qd_des: np.ndarray,
+            qdd_des: np.ndarray) -> tuple[dict[str, np.ndarray], float]:
+        """Integrate from q0, v0 (the current of the first reference established) along the
+        desired signals at the integration steps: the recorded signals (the keyword arrays of
+        :class:`SimulationResult`) and the wall time [s] the integration took.
+        """
+        plant, controller, amplifier = self.plant, self.controller, self.amplifier
+        h, per_period, ticks, steps = self.h, self.per_period, self.ticks, self.steps
+        n = len(q0)
+        record = {name: np.empty((steps + 1, n)) for name in (
+            "current_reference", "voltage", "voltage_asked", "motor_torque", "friction_torque",
+            "command_torque")}
 
-    t = np.arange(steps + 1) * h
-    q_des, qd_des, qdd_des = desired.evaluate(t)
-    start = q_des[0] if initial_position is None else _initial(initial_position, robot)
-    record = {name: np.empty((steps + 1, n)) for name in (
-        "current_reference", "voltage", "voltage_asked", "motor_torque", "friction_torque",
-        "command_torque")}
+        began = time.perf_counter()
+        x = np.concatenate([q0, v0, np.zeros(5 * n)]).astype(float)
+        saturated = np.zeros(n, dtype=bool)
+        target = np.zeros(n)
+        limit = amplifier.current_limit
+        stage: dict[str, np.ndarray] = {}
 
-    began = time.perf_counter()
-    x = np.concatenate([start, np.zeros(n) if initial_position is not None else qd_des[0],
-                        np.zeros(5 * n)]).astype(float)
-    saturated = np.zeros(n, dtype=bool)
-    target = np.zeros(n)
+        resistance, back_emf = amplifier.resistance, amplifier.back_emf
+
+        def rates(y: np.ndarray) -> np.ndarray:
+            """d/dt of x = (q, q̇, I, E_el, E_cu, E_gear, E_f): the state and four energies [J]."""
+            v, i = y[n:2 * n], y[2 * n:3 * n]
+            voltage, asked = amplifier.voltage(target, i, v)
+            d = plant.derivatives(y[:n], v, i, voltage)
+            stage["voltage"], stage["asked"] = voltage, asked
+            stage["drive"], stage["friction"] = d.motor_torque, d.friction_torque
+            return np.concatenate((v, d.acceleration, d.current_rate, voltage * i,
+                                   resistance * i * i, (back_emf * i - d.motor_torque) * v,
+                                   d.friction_torque * v))
+
+        states = np.empty((steps + 1, 7 * n))
+        for k in range(ticks + 1):
+            index = k * per_period
+            reference, command = controller.current_reference(
+                x[:n], x[n:2 * n], q_des[index], qd_des[index], qdd_des[index], saturated)
+            target = amplifier.target(reference)
+            if k == 0:
+                x[2 * n:3 * n] = target
+            for i in range(index, index + (per_period if k < ticks else 1)):
+                first = rates(x)
+                states[i] = x
+                record["current_reference"][i] = reference
+                record["command_torque"][i] = command
+                record["voltage"][i] = stage["voltage"]
+                record["voltage_asked"][i] = stage["asked"]
+                record["motor_torque"][i] = stage["drive"]
+                record["friction_torque"][i] = stage["friction"]
+                if k < ticks:
+                    x = rk4_step(rates, x, h, first)
+            last = index + per_period - 1 if k < ticks else index
+            saturated = (np.abs(record["voltage_asked"][last]) > amplifier.voltage_limit) | (
+                np.abs(reference) > limit)
+        for column, name in enumerate(("q", "qd", "current", "electrical_energy", "copper_loss",
+                                       "gear_loss", "friction_loss")):
+            record[name] = states[:, column * n:(column + 1) * n]
+        return record, time.perf_counter() - began
+
+
+def _start(position, robot: Robot, q_des: np.ndarray,
+           qd_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(q, q̇) at t = 0: the desired ones, or at rest at ``position`` (``initial_position``)."""
+    if position is None:
+        return q_des[0], qd_des[0]
+    return _initial(position, robot), np.zeros(robot.dof)
+
+
+def _result(desired: DesiredTrajectory, robot: Robot, motors: MotorParameters,
+            loop: _ClosedLoop, options: _Options, t: np.ndarray,
+            signals: tuple[np.ndarray, np.ndarray, np.ndarray], record: dict[str, np.ndarray],
+            wall: float) -> SimulationResult:
+    """The result of a run: its signals (``signals``: q_d, q̇_d, q̈_d at the times ``t``),
+    the report and, for an emtraj plan played as planned, the plan's own current and voltage.
+    """
+    q_des, qd_des, qdd_des = signals
+    amplifier, gains, payload_kg = loop.amplifier, loop.gains, loop.payload_kg
     limit = amplifier.current_limit
-    stage: dict[str, np.ndarray] = {}
-
-    resistance, back_emf = amplifier.resistance, amplifier.back_emf
-
-    def rates(y: np.ndarray) -> np.ndarray:
-        """d/dt of x = (q, q̇, I, E_el, E_cu, E_gear, E_f): the state and four energies [J]."""
-        v, i = y[n:2 * n], y[2 * n:3 * n]
-        voltage, asked = amplifier.voltage(target, i, v)
-        d = plant.derivatives(y[:n], v, i, voltage)
-        stage["voltage"], stage["asked"] = voltage, asked
-        stage["drive"], stage["friction"] = d.motor_torque, d.friction_torque
-        return np.concatenate((v, d.acceleration, d.current_rate, voltage * i,
-                               resistance * i * i, (back_emf * i - d.motor_torque) * v,
-                               d.friction_torque * v))
-
-    states = np.empty((steps + 1, 7 * n))
-    for k in range(ticks + 1):
-        index = k * per_period
-        reference, command = controller.current_reference(
-            x[:n], x[n:2 * n], q_des[index], qd_des[index], qdd_des[index], saturated)
-        target = amplifier.target(reference)
-        if k == 0:
-            x[2 * n:3 * n] = target
-        for i in range(index, index + (per_period if k < ticks else 1)):
-            first = rates(x)
-            states[i] = x
-            record["current_reference"][i] = reference
-            record["command_torque"][i] = command
-            record["voltage"][i] = stage["voltage"]
-            record["voltage_asked"][i] = stage["asked"]
-            record["motor_torque"][i] = stage["drive"]
-            record["friction_torque"][i] = stage["friction"]
-            if k < ticks:
-                x = rk4_step(rates, x, h, first)
-        last = index + per_period - 1 if k < ticks else index
-        saturated = (np.abs(record["voltage_asked"][last]) > amplifier.voltage_limit) | (
-            np.abs(reference) > limit)
-    for column, name in enumerate(("q", "qd", "current", "electrical_energy", "copper_loss",
-                                   "gear_loss", "friction_loss")):
-        record[name] = states[:, column * n:(column + 1) * n]
-    wall = time.perf_counter() - began
-
     target_rate = amplifier.omega * (
         np.minimum(np.maximum(record["current_reference"], -limit), limit) - record["current"])
     settings = {
-        "controller_rate_hz": float(controller_rate_hz), "bandwidth_hz": float(bandwidth_hz),
-        "kp": gains.kp, "kd": gains.kd, "ki": gains.ki, "integral": bool(integral),
-        "current_loop_bandwidth_hz": float(current_loop_bandwidth_hz), "step_s": h,
-        "steps_per_controller_period": per_period, "inertia_scale": float(inertia_scale),
-        "payload_kg": payload_kg,
-        "payload_frame": (payload_frame or default_payload_frame(robot.model)) if payload_kg
-        else None,
-        "friction_compensation": friction_compensation, "gear_model": gear_model,
-        "anti_windup": bool(anti_windup), "stick_velocity": float(stick_velocity),
+        "controller_rate_hz": float(options.controller_rate_hz),
+        "bandwidth_hz": float(options.bandwidth_hz),
+        "kp": gains.kp, "kd": gains.kd, "ki": gains.ki, "integral": bool(options.integral),
+        "current_loop_bandwidth_hz": float(options.current_loop_bandwidth_hz),
+        "step_s": loop.h, "steps_per_controller_period": loop.per_period,
+        "inertia_scale": float(options.inertia_scale), "payload_kg": payload_kg,
+        "payload_frame": (options.payload_frame or default_payload_frame(robot.model))
+        if payload_kg else None,
+        "friction_compensation": options.friction_compensation,
+        "gear_model": options.gear_model, "anti_windup": bool(options.anti_windup),
+        "stick_velocity": float(options.stick_velocity),
         "time_scale": desired.speed, "wall_time_s": wall,
     }
-    after = ticks * period - desired.duration
+    after = min(options.duration_after_s, loop.ticks * loop.period - desired.duration)
     report = SimulationReport(
         source=desired.source, derivatives=desired.derivatives, duration=desired.duration,
-        after=min(duration_after_s, after), settings=settings,
+        after=after, settings=settings,
         joints=joint_reports(
             robot.joint_names, t, q_des - record["q"], record["current"], record["voltage"],
             record["voltage_asked"], record["current_reference"], target_rate, record["qd"],
             record["q"], record["electrical_energy"], record["copper_loss"],
-            duration=desired.duration, after=min(duration_after_s, after), step=h,
+            duration=desired.duration, after=after, step=loop.h,
             motors=motors, lower=robot.lower, upper=robot.upper,
         ),
     )
     planned_t = planned_current = planned_voltage = None
     if desired.solution is not None and desired.speed == 1.0:
-        planned_t = np.arange(ticks + 1) * period
+        planned_t = np.arange(loop.ticks + 1) * loop.period
         samples = desired.solution.evaluate(planned_t)
         planned_current, planned_voltage = samples.current, samples.voltage
     return SimulationResult(

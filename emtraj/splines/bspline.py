@@ -1,8 +1,7 @@
 """Clamped B-splines of chosen degree and continuity: the family the adaptive planner refines.
 
 The paper's families (:mod:`emtraj.splines.polynomial`) interpolate waypoints with a C4 quintic or
-a C2
-cubic: every coefficient depends on every waypoint (a global linear system), and the jerk — so
+a C2 cubic: every coefficient depends on every waypoint (a global linear system), and the jerk — so
 the current rate dI/dt and, through L·dI/dt, the voltage of eq. (7a) — cannot jump. The
 minimum-time optimum of the SCARA is bang-bang in current with ramps of 1–2 ms under the
 current-rate bound, which such a family reaches only with many segments.
@@ -23,12 +22,11 @@ Rest-to-rest ends (eq. 13b, 13c): for a clamped spline ``p'(0) ∝ c_1 - c_0`` a
 combination of ``c_0, c_1, c_2`` that vanishes, once ``c_1 = c_0``, iff ``c_2 = c_1``; so
 ``c_0 = c_1 = c_2 = q_i`` and ``c_{n-3} = c_{n-2} = c_{n-1} = q_f`` give eq. (13) exactly. The
 *waypoints* of this family (in the sense of :class:`emtraj.splines.polynomial.Spline`: the rows
-``W`` the
-trajectory is linear in) are ``q_i``, the free control points ``c_3 ... c_{n-4}`` and ``q_f``;
-:attr:`BSplineFamily.control_point_expansion` maps them to ``c``. Their
+``W`` the trajectory is linear in) are ``q_i``, the free control points ``c_3 ... c_{n-4}`` and
+``q_f``; :attr:`BSplineFamily.control_point_expansion` maps them to ``c``. Their
 :attr:`~BSplineFamily.waypoint_fractions` are the Greville abscissae
-``(u_{k+1} + ... + u_{k+p}) / p`` of those control points, where the control polygon lies close
-to the curve (used for starting guesses).
+``(u_{k+1} + ... + u_{k+p}) / p`` of those control points, where the control polygon lies close to
+the curve (used for starting guesses).
 
 Position limits (eq. 14a) hold exactly: a B-spline lies in the convex hull of its control
 points (de Boor, ch. IX), so control points within the joint stops — the NLP's variable bounds,

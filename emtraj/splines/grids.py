@@ -22,6 +22,10 @@ from .polynomial import Spline, left_of_knots
 #: The audit grid is at least this many times finer than the optimiser's.
 AUDIT_DENSITY = 20
 
+#: Uniform points inside every spline segment of the audit grid besides those (a short segment
+#: near a switch holds a whole current-rate ramp: it is sampled on its own scale).
+AUDIT_SEGMENT_POINTS = 8
+
 #: A root of q̇ or q̈ counts as real when its imaginary part is below this [-].
 REAL_ROOT_TOLERANCE = 1e-9
 
@@ -74,17 +78,21 @@ def spline_grid(
     return np.concatenate([tau, extra])[order], weights[order]
 
 
-def audit_grid(spline: Spline, waypoints: np.ndarray, optimiser_points: int) -> np.ndarray:
+def audit_grid(spline: Spline, waypoints: np.ndarray, optimiser_points: int,
+               segment_points: int = AUDIT_SEGMENT_POINTS) -> np.ndarray:
     """Normalised times τ in [0, 1] of the dense audit.
 
-    Uniform, :data:`AUDIT_DENSITY` times as many intervals as the optimiser's grid, plus both
-    sides of every knot and every root of p' and p'' inside each segment (the exact extrema of q
-    and q̇ of a polynomial spline).
+    Uniform, :data:`AUDIT_DENSITY` times as many intervals as the optimiser's grid, plus
+    ``segment_points`` uniform points inside every segment (0: the grid of solution files of
+    format 3 and older), both sides of every knot and every root of p' and p'' inside each
+    segment (the exact extrema of q and q̇ of a polynomial spline).
     """
     n_uniform = AUDIT_DENSITY * max(optimiser_points - 1, 1) + 1
-    taus = [np.linspace(0.0, 1.0, n_uniform), spline.knot_fractions, left_of_knots(spline)]
-    coefficients = np.asarray(spline.coefficients(waypoints))  # (segments, degree + 1, n_joints)
     knots = spline.knot_fractions
+    inside = np.linspace(0.0, 1.0, segment_points + 2)[1:-1]
+    taus = [np.linspace(0.0, 1.0, n_uniform), knots, left_of_knots(spline),
+            (knots[:-1, None] + np.diff(knots)[:, None] * inside[None, :]).ravel()]
+    coefficients = np.asarray(spline.coefficients(waypoints))  # (segments, degree + 1, n_joints)
     for i, (a, b) in enumerate(zip(knots[:-1], knots[1:], strict=True)):
         for j in range(coefficients.shape[2]):
             poly = np.polynomial.Polynomial(coefficients[i, :, j])

@@ -1,15 +1,15 @@
 """Compiling small CasADi functions to C with the machine's compiler, cached on disk.
 
 The planner's per-grid-point Jacobian and Hessian of the electro-mechanical model (eqs. 5, 7) are
-evaluated thousands of times per solve for a 6–9 joint arm. Compiled they run 4–8× faster than
-CasADi's virtual machine. For a 7-joint arm they are 0.8 and 1.5 MB of straight-line C, and
-``gcc -O1`` spends most of a minute (or several, on a loaded machine) in register allocation for
-them, while ``-O0`` compiles them 5–10× faster and they then run only about 2× slower than at
-``-O1`` (measured by ``benchmarks/benchmark_compile.py``): the first plan on a new robot is
+evaluated thousands of times per solve for a 6–9 joint arm, and compiled they run several times
+faster than in CasADi's virtual machine. For a large arm they are megabytes of straight-line C, on
+which ``gcc -O1`` spends most of its time in register allocation, while ``-O0`` compiles them
+several times faster for code only about twice as slow. The first plan on a new robot is
 dominated by the compile, so large functions are compiled at ``-O0``
-(:data:`LARGE_FUNCTION_FLAGS`), small ones at ``-O1``. Functions too small to be worth a compiler
-run (:data:`MIN_INSTRUCTIONS`) stay in the virtual machine. Without a compiler everything still
-works, with the same numbers, only slower.
+(:data:`LARGE_FUNCTION_FLAGS`), small ones at ``-O1`` (measured by
+``benchmarks/benchmark_first_plan.py --compile-study``; ``docs/benchmarks.md``). Functions too
+small to be worth a compiler run (:data:`MIN_INSTRUCTIONS`) stay in the virtual machine. Without
+a compiler everything still works, with the same numbers, only slower.
 """
 
 from __future__ import annotations
@@ -47,8 +47,8 @@ LARGE_FUNCTION_BYTES = 150_000
 #: evaluates them in microseconds, less than a compiler run would save.
 MIN_INSTRUCTIONS = 2_000
 
-#: Measured compile rate [bytes of C per second of one core] at -O0 and -O1, for the progress
-#: estimate (this 2-core machine, unloaded: 1.5 MB at -O0 in about 4 s, 0.8 MB at -O1 in 8 s).
+#: Compile rate [bytes of C per second of one core] at -O0 and -O1, for the progress estimate
+#: (measured on an unloaded machine: ``docs/benchmarks.md``, the first plan on a new robot).
 COMPILE_RATE = {"-O0": 400_000.0, "-O1": 100_000.0}
 
 

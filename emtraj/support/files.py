@@ -4,8 +4,7 @@ An interrupted run leaves either the old file or the new one, never half of one,
 file is never clobbered by a failed write. A device or FIFO (``/dev/stdout``) is written in place,
 never replaced. OS errors raise :class:`~emtraj.errors.SolutionFileError` naming the file and the
 reason. This is the one-file case of :mod:`emtraj.support.outputs`, which writes the files of a run
-as
-one transaction.
+as one transaction.
 """
 
 from __future__ import annotations

@@ -2,11 +2,11 @@
 
 Two requests grow without bound with one number a user types: the NLP with ``--segments`` (its
 constraint Jacobian is dense in the control points, so its size grows as the square of the number
-of segments: 1000 segments on the UR5 ended in C++ ``bad_alloc`` after 85 s at 3.4 GB) and the
-samples of the CSV with ``--rate`` and the transfer time (a solution file claiming a transfer
-time of 1e9 s asked NumPy for 1.46 TiB). Each is estimated here from its sizes, and refused with
-a message that says how much memory the request needs, how much is allowed, and what to ask for
-instead.
+of segments) and the samples of the CSV with ``--rate`` and the transfer time (which a solution
+file states). Unchecked, the one ends in an allocation failure after a long build, the other asks
+for far more memory than the machine has (``docs/guarantees.md``). Each is estimated here from its
+sizes, and refused with a message that says how much memory the request needs, how much is allowed,
+and what to ask for instead.
 
 The allowance is ``$EMTRAJ_MEMORY_LIMIT`` [bytes] when set, else :data:`MEMORY_FRACTION` of the
 machine's physical memory.
@@ -22,9 +22,9 @@ from ..errors import TaskError
 #: The share of the physical memory one request may use.
 MEMORY_FRACTION = 0.5
 
-#: The bytes per entry of the NLP's constraint Jacobian (rows x variables), measured while
-#: building and solving the UR5 spline NLP with IPOPT (CasADi graphs of the Jacobian and the
-#: Hessian, IPOPT's copies, MUMPS's factors): 90-100 bytes per entry at 8 to 48 segments.
+#: The bytes per entry of the NLP's constraint Jacobian (rows x variables) while it is built and
+#: solved with IPOPT (CasADi graphs of the Jacobian and the Hessian, IPOPT's copies, MUMPS's
+#: factors), with a margin over what a 6-joint arm's NLP measured (``docs/guarantees.md``).
 NLP_BYTES_PER_JACOBIAN_ENTRY = 120
 
 #: The memory of the libraries and of the robot's model before any NLP is built [bytes].

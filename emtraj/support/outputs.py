@@ -6,8 +6,7 @@ trailing slash, the folders exist and are writable, no folder in the way); :func
 then writes every output into a temporary file beside its target, and only when all of them are
 written renames them over their targets. When anything fails, or SIGINT/SIGTERM arrives
 (:mod:`emtraj.support.interrupt`), the temporaries are removed and any target already renamed over
-is put
-back as it was (kept meanwhile as a hard link), so an existing file is never clobbered by a
+is put back as it was (kept meanwhile as a hard link), so an existing file is never clobbered by a
 failed run.
 
 Targets that are not regular files are never replaced by a rename: a character device or a FIFO

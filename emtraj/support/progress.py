@@ -4,9 +4,8 @@ segment count, each start, each refinement.
 The protocol is one callable, ``progress(stage)``, given to :func:`emtraj.load_robot` and
 :meth:`emtraj.Planner.plan`; it receives :class:`Stage` events. Inside, the deep layers (the
 compile in :mod:`emtraj.support.codegen`, the NLP build) do not take it as an argument: the entry
-points
-install it for the duration of the call (:func:`reporting`) and the layers call :func:`report`,
-which does nothing when no one listens.
+points install it for the duration of the call (:func:`reporting`) and the layers call
+:func:`report`, which does nothing when no one listens.
 
 :class:`StderrReporter` is the command line's listener: on a terminal one live line, redrawn
 (with a bar when the stage says how far it is); otherwise one plain line per stage, so that logs

@@ -2,27 +2,23 @@
 
 IPOPT factorises its KKT systems with MUMPS, which calls the OpenBLAS that the CasADi wheel
 bundles (``libcasadi-tp-openblas``); by default that BLAS starts one thread per core. The KKT
-blocks of emtraj's NLPs are small, so the threads mostly wait on each other: on this project's
-2-core machine one IPOPT run of a UR5 B-spline level took 3.7 s of wall time with two threads
-and 3.9 s with one, idle (7.3 against 4.0 s of CPU), and 11.8 against 4.1 s with a busy process
-on the other core (a test run, a second plan, a design study's other worker;
-``benchmarks/benchmark_pointwise.py``). emtraj therefore sets that BLAS to
-:data:`DEFAULT_THREADS` thread before it builds its first solver; ``$EMTRAJ_BLAS_THREADS`` sets
-another count. The setting holds for the
-whole process (every CasADi solver in it shares that library); NumPy's own BLAS is not touched.
+blocks of emtraj's NLPs are small, so the threads mostly wait on each other: a second thread
+barely shortens a run on an idle machine, costs nearly twice the CPU, and makes the run about
+three times slower beside a busy process (a test run, a second plan, a design study's other
+worker; ``benchmarks/benchmark_pointwise.py``, measured in ``docs/benchmarks.md``). emtraj
+therefore sets that BLAS to :data:`DEFAULT_THREADS` thread before it builds its first solver;
+``$EMTRAJ_BLAS_THREADS`` sets another count. The setting holds for the whole process (every
+CasADi solver in it shares that library); NumPy's own BLAS is not touched.
 
 The per-point derivatives (:mod:`emtraj.transcription.pointwise` and
 :mod:`~emtraj.transcription.structured`: one compiled function evaluated at every grid point)
 are another matter: the points are independent, IPOPT waits for them, and MUMPS does not run
-meanwhile, so :func:`point_map` spreads them over :func:`point_threads` threads (unless
-they are too little work, :data:`MIN_THREADED_NONZEROS`; CasADi's
+meanwhile, so :func:`point_map` spreads them over :func:`point_threads` threads (CasADi's
 ``"thread"`` map: each thread a contiguous share of the points, joined before IPOPT goes on;
-the same arithmetic per point, so the same iterates as one thread). Panda, the Lagrangian
-Hessian of a 22-span C2 quintic B-spline NLP (154 grid points): 92 ms with one thread, 51 ms
-with two, on this project's 2-core machine, and 95 against 98 ms beside a busy process
-(``benchmarks/benchmark_pointwise.py``). A design
-study's worker processes take one each (:mod:`emtraj.design.study`), as they fill the cores
-already.
+the same arithmetic per point, so the same iterates as one thread), unless they are too little
+work (:data:`MIN_THREADED_NONZEROS`). On two cores that nearly halves a large Hessian's time,
+and costs little beside a busy process (the same benchmark). A design study's worker processes
+take one each (:mod:`emtraj.design.study`), as they fill the cores already.
 """
 
 from __future__ import annotations
@@ -52,8 +48,8 @@ POINT_THREADS_ENV = "EMTRAJ_POINT_THREADS"
 MAX_POINT_THREADS = 4
 
 #: A map whose outputs hold fewer non-zeros than this over all its points runs serially: the
-#: threads' start-up outweighs the work (SCARA, 48 spans, 193 points of 81 Hessian entries: the
-#: pointwise Hessian took 1.27 ms a call on two threads against 0.81 ms on one).
+#: threads' start-up outweighs the work (a 2-joint arm's Hessian is slower on two threads than
+#: on one: ``docs/benchmarks.md``).
 MIN_THREADED_NONZEROS = 50_000
 
 _done = False

@@ -1,10 +1,9 @@
 """What one spline NLP's solution tells the next, finer one: its multipliers.
 
 The adaptive strategy (:mod:`emtraj.planning.adaptive`) solves a family, splits some of its spans
-and
-solves again from the old trajectory, which the finer family holds exactly. IPOPT started from
-that primal point alone re-centres from a large barrier and wanders (hundreds of iterations on
-the SCARA); started from a primal *and* dual point it stays near the old optimum. The rows of
+and solves again from the old trajectory, which the finer family holds exactly. IPOPT started
+from that primal point alone re-centres from a large barrier and wanders off it for hundreds of
+iterations; started from a primal *and* dual point it stays near the old optimum. The rows of
 the two NLPs are the same constraints of eq. (14) on two grids (:class:`~emtraj.ocp.RowBlock`
 of ``kind == "grid"``, one row per grid point), so a row's multiplier is carried as a mass per
 unit of normalised time: the old rows' multipliers are spread over their cells (half-way to

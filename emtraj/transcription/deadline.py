@@ -1,29 +1,29 @@
 """Iteration callbacks that stop IPOPT runs: at a deadline, or once the value sought settles.
 
-IPOPT's own ``max_wall_time`` is fixed when the solver is built, and is not always kept: on the
-UR5 a refined B-spline level capped at 57 s ran for 107 s. IPOPT calls its intermediate
-callback at every iteration (of the restoration phase too); :class:`Deadline` asks it to stop
-(status ``User_Requested_Stop``) once :func:`time.perf_counter` passes :attr:`Deadline.at`,
-which each run sets, so one built solver serves runs with different deadlines.
+IPOPT's own ``max_wall_time`` is fixed when the solver is built, and is not always kept (a
+refined level overran its cap almost twofold: ``docs/adaptive.md``). IPOPT calls its
+intermediate callback at every iteration (of the restoration phase too); :class:`Deadline` asks
+it to stop (status ``User_Requested_Stop``) once :func:`time.perf_counter` passes
+:attr:`Deadline.at`, which each run sets, so one built solver serves runs with different
+deadlines.
 
 :class:`Settled` also stops a run whose compared value (T or J) has stopped moving at a feasible
 iterate. A minimum-time problem is degenerate where a joint does not set T (its motion is free
-but for the tiny regularisation of the fine-mesh reference): on the UR5 base swing IPOPT finds T
-to 15 digits in ~70 iterations on 20 intervals, then spends 460 more moving the idle joints (the
-primal infeasibility hopping between 1e-7 and 0.5 at every full step) before its tolerance on
-the regularisation's gradient is met. (On 160 intervals T itself still falls slowly over ~1 800
-iterations: settling does not shorten that run.)
+but for the tiny regularisation of the fine-mesh reference): IPOPT finds T long before its
+tolerance on the regularisation's gradient is met, and spends most of its iterations moving the
+idle joints (the iteration counts are in ``docs/reference.md``).
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
 from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from ..support import clock
 
 
 class Deadline(ca.Callback):  # type: ignore[misc]  # casadi has no type hints
@@ -66,7 +66,7 @@ class Deadline(ca.Callback):  # type: ignore[misc]  # casadi has no type hints
 
     def eval(self, arg: Any) -> list[int]:
         """1 (stop) once the deadline has passed, else 0."""
-        return [1 if time.perf_counter() > self.at else 0]
+        return [1 if clock.now() > self.at else 0]  # strictly after: not clock.passed's >=
 
 
 #: The status of a run that :class:`Settled` ended (emtraj's own, not one of IPOPT's).
@@ -75,9 +75,9 @@ VALUE_SETTLED = "Value_Settled"
 #: IPOPT / sqpmethod return statuses taken as converged.
 CONVERGED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"})
 
-#: How far [-] above its start a re-solve after an audit tightening may settle: the repairs of
-#: the SCARA's Table 2 tasks and of the Panda fold lift rose T by 0.02–1.05 %; one that rests
-#: 80 % above (SCARA task 2, μ = 1, 32 spans) has not found the tightened optimum.
+#: How far [-] above its start a re-solve after an audit tightening may settle: a repair's value
+#: must rise a little, but one that rests far above its start has not found the tightened
+#: optimum (the repairs measured in ``docs/adaptive.md`` rose T by about 1 % at most).
 REPAIR_RISE = 0.02
 
 
@@ -115,13 +115,10 @@ class Settled(Deadline):
         construction), and only at a value at most ``1 + rise`` times that of the run's first
         iterate [-]. ``rise=0``: a run started from a good point (a coarser level's optimum)
         that rests above it has not improved on it yet (a run from a poor point can rest for 10
-        iterations far from its optimum: on a SCARA task at μ = 0.6 one settled at J = 1.2751 s
-        after 14 iterations, below its start's 1.3390 s, where IPOPT went on to 1.1315 s; the
-        adaptive levels start from the last level's optimum). A small positive ``rise``: a
-        re-solve after a tightening, whose value must rise a little, but which has not found
-        the tightened optimum while it rests far above its start (SCARA task 2, μ = 1,
-        32 spans: a re-solve after a voltage row was tightened by 10 % climbed from
-        T = 1.629 s to 2.94 s, rested there feasible, and settled).
+        iterations far from its optimum; the adaptive levels start from the last level's
+        optimum). A small positive ``rise``: a re-solve after a tightening, whose value must
+        rise a little, but which has not found the tightened optimum while it rests far above
+        its start. ``docs/adaptive.md`` (M3) has both cases measured.
         """
         if watch not in ("x0", "f", None):
             raise ValueError(f"watch must be 'x0', 'f' or None, got {watch!r}")

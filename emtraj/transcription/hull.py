@@ -13,14 +13,13 @@ the square of that.
 
 The grid rows of eq. (14b) see the speed at the grid points only; on a speed-bound move the
 solver lets it bulge between them, the audit finds it exceeded, and a tightened grid slows the
-cruise below the limit (the Panda's 4 rad base swing: three repairs at 12 spans, 0.7 % slower
-than a constant-limit trapezoid). So where the audit finds a joint's motor speed exceeded again
-after one tightening (the mark of a cruise: the excess moves with the bound), or finds it
-exceeded on a joint that has a hull elsewhere, the spans that hold the excess take the hull
-(:meth:`SpeedHull.widened`, :meth:`emtraj.planning.planner.Planner.solve_family`): only there,
-since on a
-coarse level the hull of a span where the move accelerates may cost T_f, and a single narrow
-peak is repaired by one tightening as any limit is.
+cruise below the limit (slower than a constant-limit trapezoid: ``docs/adaptive.md``, M7). So
+where the audit finds a joint's motor speed exceeded again after one tightening (the mark of a
+cruise: the excess moves with the bound), or finds it exceeded on a joint that has a hull
+elsewhere, the spans that hold the excess take the hull (:meth:`SpeedHull.widened`,
+:meth:`emtraj.planning.planner.Planner.solve_family`): only there, since on a coarse level the
+hull of a span where the move accelerates may cost T_f, and a single narrow peak is repaired by
+one tightening as any limit is.
 
 The hull is kept as intervals of normalised time per joint, so that it carries over to a finer
 family of the same move (its spans inside the intervals take the hull).
@@ -36,10 +35,9 @@ import numpy as np
 from ..errors import SolverOptionError
 from ..splines.bspline import MIN_SPAN, BSplineFamily
 
-#: The hull of a span is that of the same curve on this many equal sub-spans (a SCARA with its
-#: motor speeds at 30 %, task 2, 4 uniform spans, the hull at the first excess: T_f 2.088 s on
-#: the spans' own control points, 2.038 s on 4 sub-spans, against 2.046 s with a tightened grid;
-#: 8 spans: 1.980, 1.974 and 1.977 s; ``benchmarks/benchmark_speed_hull.py``).
+#: The hull of a span is that of the same curve on this many equal sub-spans: on the spans' own
+#: control points it costs T_f, on four sub-spans it is as tight as a tightened grid
+#: (``benchmarks/benchmark_speed_hull.py``, measured in ``docs/benchmarks.md``).
 SUBDIVISION = 4
 
 

@@ -7,12 +7,11 @@ its variables are T, the node states z_k = (p, p', p'') = (q, T q̇, T² q̈) an
 w_k = T³ q⃛. In these variables the exact triple-integrator step over Δτ = 1/N is a *linear*
 equality (multiple-shooting continuity) and only the electro-mechanics depend on T. One SX
 function of one node (kinematics → the links' Γ_l and dΓ_l/dt) is mapped over the N + 1 nodes;
-the friction envelope and the motors are added on the mesh (:mod:`emtraj.model.friction`), exactly
-as
-in the spline NLP. From :data:`~emtraj.ocp.options.STRUCTURED_MIN_DOF` joints on, IPOPT gets the
-structured Hessian and Jacobian (:mod:`emtraj.transcription.structured`, over the 2N points of
-nodes and inner nodes): on a UR5 move at N = 40, 0.22 s per iteration against 0.95 s with
-CasADi's own (the Hessian: 0.09 s against 0.63 s), the same derivatives to 1e-14.
+the friction envelope and the motors are added on the mesh (:mod:`emtraj.model.friction`),
+exactly as in the spline NLP. From :data:`~emtraj.ocp.options.STRUCTURED_MIN_DOF` joints on,
+IPOPT gets the structured Hessian and Jacobian (:mod:`emtraj.transcription.structured`, over the
+2N points of nodes and inner nodes): the same derivatives to rounding, several times cheaper per
+iteration than CasADi's own (``docs/reference.md``).
 
 The constraints of eq. (14) are the problem's constraint objects, imposed at every node with the
 jerk of the interval starting there (the last node: the last interval's). The voltage (through

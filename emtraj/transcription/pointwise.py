@@ -8,25 +8,23 @@ the motors (eq. 7), the rows of eq. (14) and the point's electrical integrand of
 
     ∇²L = Σ_k E_kᵀ ∇²_u ℓ_k(u_k) E_k,    ∂g/∂x = P · diag_k(∂g_k/∂u) · E,
 
-with E_k = ∂u_k/∂x constant (the basis rows, and 1 for T_f), ℓ_k = a_k e_k + λ_kᵀ g_k the
-point's Lagrangian (a_k = λ_f (1 − μ) w_k, w_k its quadrature weight) and P the permutation from
-point-major rows to the NLP's block-major rows. The point function and its derivatives
-(1 + 4n inputs; the Hessian dense, the Jacobian with the sparsity of its rows: a position or
-motor-speed row reads one joint's p or p' and T_f, not all 1 + 4n) are built once per problem
-and shared by every spline family and grid of it: a refined level costs no symbolic
-differentiation at all, and CasADi's colouring of the whole NLP (whose cost grows with the
-spans) is not needed. That sparsity carries into IPOPT's KKT systems (Panda base swing, 6
-spans, the same 30 iterations: 2.2 s in IPOPT's own work against 4.2 s with the point
-Jacobian dense; 12 spans: 0.8–0.9 against 1.0–1.3 s per run). A row over the whole move that
-is a mean of one value per point (the RMS current squared, mean(I²)/Ī_c² of eq. 14f, as a
-B-spline NLP states it: :meth:`~emtraj.constraints.Constraint.mean_rows`) is the quadrature sum
-Σ_k w_k of that value's point rows: its Jacobian row is Σ_k w_k ∂g_k/∂u E_k and its multiplier
-enters each point's Lagrangian times w_k, so it couples no two points either (the RMS ratio
-itself, a square root of the sum, would add a dense rank-one term to the Hessian); other rows
+with E_k = ∂u_k/∂x constant (the basis rows, and 1 for T_f), ℓ_k = a_k e_k + λ_kᵀ g_k the point's
+Lagrangian (a_k = λ_f (1 − μ) w_k, w_k its quadrature weight) and P the permutation from
+point-major rows to the NLP's block-major rows. The point function and its derivatives (1 + 4n
+inputs; the Hessian dense, the Jacobian with the sparsity of its rows: a position or motor-speed
+row reads one joint's p or p' and T_f, not all 1 + 4n) are built once per problem and shared by
+every spline family and grid of it: a refined level costs no symbolic differentiation at all, and
+CasADi's colouring of the whole NLP (whose cost grows with the spans) is not needed. That sparsity
+carries into IPOPT's KKT systems, whose solves it makes cheaper (``docs/benchmarks.md``). A row
+over the whole move that is a mean of one value per point (the RMS current squared, mean(I²)/Ī_c²
+of eq. 14f, as a B-spline NLP states it: :meth:`~emtraj.constraints.Constraint.mean_rows`) is the
+quadrature sum Σ_k w_k of that value's point rows: its Jacobian row is Σ_k w_k ∂g_k/∂u E_k and its
+multiplier enters each point's Lagrangian times w_k, so it couples no two points either (the RMS
+ratio itself, a square root of the sum, would add a dense rank-one term to the Hessian); other rows
 over the move keep CasADi's or the structured derivatives
-(:attr:`~emtraj.transcription.SplineTranscription.pointwise_available`). The rows of a speed
-hull (:mod:`emtraj.transcription.hull`, after the grid's, linear in the control points over
-T_f) are differentiated by CasADi as they are.
+(:attr:`~emtraj.transcription.SplineTranscription.pointwise_available`). The rows of a speed hull
+(:mod:`emtraj.transcription.hull`, after the grid's, linear in the control points over T_f) are
+differentiated by CasADi as they are.
 """
 
 from __future__ import annotations

@@ -498,12 +498,11 @@ class SplineTranscription(OnProblem):
         (``lam_x``, ``lam_g``) start IPOPT from that dual point too (``solver(warm=True)``);
         IPOPT stops at ``deadline`` (:func:`time.perf_counter`, s; status
         ``User_Requested_Stop``, :mod:`~emtraj.transcription.deadline`). With ``settle`` (a
-        relative tolerance), the run also ends (status :data:`VALUE_SETTLED`) once T (μ = 1)
-        or J has stayed within it over the last 10 iterations, at most ``rise`` (relative)
-        above its value at the start (0: at or below it; a re-solve after a tightening, whose
-        value must rise a little, takes :data:`~emtraj.transcription.deadline.REPAIR_RISE`),
-        at an iterate feasible to 1e-6
-        (:class:`~emtraj.transcription.deadline.Settled`).
+        relative tolerance), the run also ends (status :data:`VALUE_SETTLED`) once T (μ = 1) or J
+        has stayed within it over the last 10 iterations, at most ``rise`` (relative) above its
+        value at the start (0: at or below it; a re-solve after a tightening, whose value must rise
+        a little, takes :data:`~emtraj.transcription.deadline.REPAIR_RISE`), at an iterate feasible
+        to 1e-6 (:class:`~emtraj.transcription.deadline.Settled`).
         """
         warm = multipliers is not None and method == "ipopt"
         solver = self.solver(method, derivatives=derivatives, options=solver_options, warm=warm)

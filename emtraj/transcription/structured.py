@@ -11,12 +11,11 @@ z_k = (q, q̇, q̈, q⃛) at grid point k and Y_k = em(z_k) (Γ, I, dI/dt, U),
 where J̄_k = ∂em/∂z and w_k = ∂L/∂Y_k at the current point; the first term involves only the
 cheap outer functions (kinematics, the rotors' reflected inertia J_m·N²·q̈, the friction
 envelope, the motors' electrical model, ratios, the cost: everything the drive parameters
-enter), the second the per-point Jacobian and
-Hessian of em, SX functions of 4n inputs evaluated once per grid point (compiled to C by
-:func:`~emtraj.support.codegen.compiled` when a compiler is found). The constraint Jacobian is that
-of
-g(x, Ȳ + J̄ (z(x) − z̄)). Both equal CasADi's own derivatives of the NLP to rounding
-(``tests/test_derivatives.py``); only the number of operations changes.
+enter), the second the per-point Jacobian and Hessian of em, SX functions of 4n inputs evaluated
+once per grid point (compiled to C by :func:`~emtraj.support.codegen.compiled` when a compiler is
+found). The constraint Jacobian is that of g(x, Ȳ + J̄ (z(x) − z̄)). Both equal CasADi's own
+derivatives of the NLP to rounding (``tests/test_derivatives.py``); only the number of
+operations changes.
 """
 
 from __future__ import annotations
@@ -48,8 +47,8 @@ def per_point_functions(robot: Robot) -> tuple[ca.Function, ca.Function, ca.Spar
 
     z = (q, q̇, q̈, q⃛) and Y = (Γ_r, dΓ_r/dt), the links' joint torque of eq. (5) without friction
     and rotors, and its rate (:attr:`Robot.link_torque_rate_function`), compiled
-    (:func:`~emtraj.support.codegen.compiled`),
-    with the sparsity of their matrix outputs; built once per robot and shared by every NLP.
+    (:func:`~emtraj.support.codegen.compiled`), with the sparsity of their matrix outputs; built
+    once per robot and shared by every NLP.
     """
     if robot not in _PER_POINT:
         n = robot.dof
