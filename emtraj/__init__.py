@@ -33,6 +33,7 @@ from .errors import (
     SplineError,
     StaticHoldError,
     TaskError,
+    TrajectoryFileError,
     UnsupportedJointError,
 )
 from .io import load_solution

@@ -1,6 +1,7 @@
 """The certificate of a trajectory: every limit of eq. (14) re-checked after the solve.
 
-The dense audit (:mod:`.dense`) and the limits that set a plan, from the NLP's multipliers
+The dense audit (:mod:`.dense`), the peaks between its samples refined on the analytic
+trajectory (:mod:`.peaks`), and the limits that set a plan, from the NLP's multipliers
 (:mod:`.binding`).
 """
 

@@ -222,8 +222,24 @@ def spline_kinematics(spline: Spline, waypoints: np.ndarray, duration: float,
     optimiser grid of ``optimiser_points``), as :func:`audit_trajectory` takes them.
     """
     t = audit_grid(spline, waypoints, optimiser_points) * duration
-    return {"t": t} | {name: spline.evaluate(waypoints, duration, t, k)
-                       for k, name in enumerate(KINEMATICS)}
+    return {"t": t} | dict(zip(KINEMATICS, spline_evaluator(spline, waypoints, duration)(t),
+                               strict=True))
+
+
+def audit_spline(
+    robot: Robot, spline: Spline, waypoints: np.ndarray, duration: float, optimiser_points: int,
+    motors: MotorParameters, constraints: Sequence[Constraint], *, mu: float,
+    friction: FrictionModel = EXACT,
+) -> tuple[Audit, dict[str, np.ndarray], KinematicsAt]:
+    """The audit of a spline plan (control points ``waypoints``, T_f ``duration`` [s]) on its
+    dense audit grid, its peaks refined on the spline: what a plan's certificate is; with the
+    grid's kinematics and the spline's kinematics at any time (for repairs).
+    """
+    kinematics = spline_kinematics(spline, waypoints, duration, optimiser_points)
+    exact = spline_evaluator(spline, waypoints, duration)
+    audit = audit_trajectory(robot, kinematics, motors, constraints, mu=mu, friction=friction,
+                             between=exact)
+    return audit, kinematics, exact
 
 
 def _defaults(

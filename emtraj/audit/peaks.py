@@ -4,9 +4,13 @@ A sampled audit sees a ratio only at its samples; a current-rate pulse of tens o
 at its bound, L·dI/dt in the voltage of eq. 7a) can peak between two of them. Where the
 trajectory is known at every instant (a spline plan, any ``evaluate(t)``), each local maximum of
 each pointwise ratio on the samples that comes within :data:`REFINE_FLOOR` of its limit is
-refined on the analytic trajectory: its bracket (the two neighbouring samples) is sampled at
-:data:`BRACKET_SAMPLES` uniform points, and the best of them narrowed by :data:`GOLDEN_STEPS`
-golden-section steps. All brackets of all constraints are refined together, one batch of
+refined on the analytic trajectory: its bracket (the two neighbouring samples, a knot ending it)
+is cut into :data:`BRACKET_SAMPLES` uniform steps, and the best of their points narrowed by
+:data:`GOLDEN_STEPS` golden-section steps. So are the maxima within :data:`REFINE_BAND` of
+their joint's largest, whatever their height. A peak narrower than the samples' spacing whose
+neighbouring samples both read far below the floor is not looked for: the audit grid's points
+inside every segment make such a peak a local maximum of the samples where the benchmarks
+have met them. All brackets of all constraints are refined together, one batch of
 evaluations of the trajectory per step. The audit reports the largest ratio found, sampled or
 refined.
 """
@@ -57,7 +61,9 @@ def refined_peaks(t: np.ndarray, ratios: Sequence[np.ndarray], ratios_at: Ratios
     Returns:
         Per constraint, (ratio (n_joints,), time (n_joints,)).
     """
-    found = []
+    found: list[tuple[np.ndarray, np.ndarray]] = []
+    if not ratios:
+        return found
     brackets = []
     for index, ratio in enumerate(ratios):
         best = np.argmax(ratio, axis=0)
@@ -68,8 +74,9 @@ def refined_peaks(t: np.ndarray, ratios: Sequence[np.ndarray], ratios_at: Ratios
     if low.size == 0:
         return found
     at = _Evaluator(family, joint, ratios_at)
-    low, high = _best_subinterval(low, high, at)
+    low, high, seen_x, seen = _best_subinterval(low, high, at)
     x, value = _golden(low, high, at)
+    x, value = np.where(seen > value, seen_x, x), np.maximum(seen, value)
     for k in range(low.size):
         peak, when = found[family[k]]
         if value[k] > peak[joint[k]]:
@@ -117,14 +124,17 @@ def _brackets(t: np.ndarray, ratio: np.ndarray, floor: float
 
 
 def _best_subinterval(low: np.ndarray, high: np.ndarray, at: _Evaluator
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """Each bracket narrowed to the two uniform steps around its best uniform sample."""
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each bracket narrowed to the two uniform steps around its best uniform sample, with
+    that sample's time and ratio (a peak the golden section must beat).
+    """
     steps = np.linspace(0.0, 1.0, BRACKET_SAMPLES + 1)
     x = low[:, None] + (high - low)[:, None] * steps[None, :]
-    best = np.argmax(at(x), axis=1)
+    values = at(x)
+    best = np.argmax(values, axis=1)
     rows = np.arange(len(low))
-    return (x[rows, np.maximum(best - 1, 0)],
-            x[rows, np.minimum(best + 1, BRACKET_SAMPLES)])
+    return (x[rows, np.maximum(best - 1, 0)], x[rows, np.minimum(best + 1, BRACKET_SAMPLES)],
+            x[rows, best], values[rows, best])
 
 
 def _golden(low: np.ndarray, high: np.ndarray, at: _Evaluator

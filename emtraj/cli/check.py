@@ -100,7 +100,7 @@ def _print_sizing_warnings(report) -> None:
         print("\nsizing: no warnings")
         return
     print(f"\nsizing warnings ({len(report.warnings)}; figures off by more than the factors "
-          "of emtraj/sizing.py):")
+          "of emtraj/drives/sizing.py):")
     by_message: dict[str, list[str]] = {}
     for w in report.warnings:
         by_message.setdefault(w.message, []).append(w.joint or "")

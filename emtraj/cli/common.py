@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 
 from ..audit.dense import Audit
 from ..errors import TaskError
-from ..io.keys import DURATION, JOINT, RATIO, TIME
+from ..io.keys import COST, DURATION, ENERGY, FEASIBLE, JOINT, RATIO, TIME
 from ..model.locking import parse_locks
 from ..model.robot import Robot, load_robot
 from ..support.parsing import DECIMAL, parse_float
@@ -118,9 +118,9 @@ def audit_summary(audit: Audit, duration: float) -> dict:
     """The summary JSON fields a plan and an audit share (keys of :mod:`emtraj.io.keys`)."""
     return {
         DURATION: duration,
-        "cost": audit.cost,
-        "energy": audit.energy,
-        "feasible": audit.feasible,
+        COST: audit.cost,
+        ENERGY: audit.energy,
+        FEASIBLE: audit.feasible,
         "worst_ratio": {name: {RATIO: c.ratio, JOINT: c.joint, TIME: c.time}
                         for name, c in audit.worst_by_constraint().items()},
     }

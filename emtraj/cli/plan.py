@@ -27,6 +27,7 @@ from ..planning.adaptive import (
     DEFAULT_TOLERANCE,
     SECOND_STAGE_SHARE,
     AdaptiveOptions,
+    StopReason,
 )
 from ..planning.gap import MAX_WALL_TIME as GAP_BUDGET
 from ..planning.gap import OptimalityGap
@@ -389,9 +390,19 @@ def _family_text(solution: Any) -> str:
             f"), {solution.segments} segments{after}")
 
 
+#: What the warning says of each reason the refinement stopped before its tolerance.
+STOPPED_BY: dict[str, str] = {
+    StopReason.TIME_BUDGET: "--time-budget reached",
+    StopReason.MAX_SEGMENTS: "--max-segments reached",
+    StopReason.LEVELS: "the most levels",
+    StopReason.NO_SPLIT: "no span left to split",
+    StopReason.INFEASIBLE_LEVEL: "a refined level failed the audit",
+    StopReason.NO_GAIN: "two finer levels in a row were worse",
+}
+
+
 def _stopped_by(solution: Any) -> str:
-    reasons = {"time_budget": "--time-budget reached", "max_segments": "--max-segments reached",
-               "levels": "the most levels", "no_split": "no span left to split",
-               "infeasible_level": "a refined level failed the audit",
-               "no_gain": "two finer levels in a row were worse"}
-    return reasons.get(str(solution.metadata.get("stopped_by")), "budget reached")
+    """Why the refinement stopped, for the warning (a StopReason equals its value: a plan read
+    back from a file finds it too).
+    """
+    return STOPPED_BY.get(str(solution.metadata.get("stopped_by")), "budget reached")

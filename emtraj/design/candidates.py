@@ -20,6 +20,7 @@ import numpy as np
 from ..drives.catalog import Catalog, drive_mass, drive_motor
 from ..model.motors import Motor
 from ..model.robot import Robot
+from ..support.parsing import parse_float
 from .errors import StudyError
 
 #: More candidates than this is an error unless the caller raises the limit.
@@ -204,13 +205,8 @@ def parse_vary(text: str) -> VarySpec:
 
 
 def _number(text: str, flag: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise StudyError(f"{flag}: '{text}' is not a number") from None
-    if not math.isfinite(value):
-        raise StudyError(f"{flag}: '{text}' is not a finite number")
-    return value
+    """A value of a ``--vary`` range or list, read strictly (:func:`parse_float`)."""
+    return parse_float(text, flag, StudyError)
 
 
 def vary_candidates(

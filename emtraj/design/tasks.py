@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..model.robot import Robot
+from ..support.parsing import parse_float
 from .errors import StudyError
 
 
@@ -117,10 +118,8 @@ def _joint_values(value: Any, key: str, task: str, robot: Robot, source: str):
 
 def _angle(raw: Any, where: str) -> float:
     if isinstance(raw, str) and raw.strip().lower().endswith("deg"):
-        try:
-            return math.radians(float(raw.strip()[:-3]))
-        except ValueError:
-            raise StudyError(f"{where}: '{raw}' is not a number of degrees") from None
+        return math.radians(parse_float(raw.strip()[:-3], f"{where}: '{raw}'", StudyError,
+                                        unit="deg"))
     if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw):
         raise StudyError(f"{where}: got {raw!r}, expected radians (or metres) or 'NNdeg'")
     return float(raw)

@@ -1,6 +1,8 @@
-"""Saving a planned trajectory: samples as CSV for a controller
-(:mod:`~emtraj.io.csv_samples`), the plan itself as JSON
-(:mod:`~emtraj.io.json_solution`), both written atomically (:mod:`emtraj.support.files`).
+"""Files in and out: a plan's samples as CSV for a controller (:mod:`.csv_samples`), the plan
+itself as JSON (:mod:`.json_solution`, its keys in :mod:`.keys`, its numbers checked by
+:mod:`.solution_checks`), both written atomically (:mod:`emtraj.support.files`); trajectories
+planned elsewhere, read (:mod:`.sampled`) and audited (:mod:`.external`); and the figures
+(:mod:`.plots`).
 """
 
 from ..support.files import atomic_write, atomic_write_text

@@ -16,7 +16,9 @@ not give comes from an interpolant of what it gives, exact at the samples:
 The splines take not-a-knot end conditions: they impose nothing at the ends (a log need not
 start or stop at rest), unlike natural (q⃛ = 0) or clamped (q̇ = 0) ones. The audit runs on the
 file's own times (where the given quantities are the file's values) and on a uniform grid of
-:data:`~emtraj.audit.dense.AUDIT_POINTS` times between them.
+:data:`~emtraj.audit.dense.AUDIT_POINTS` times between them, and every peak between those
+samples is refined on the interpolant (:mod:`emtraj.audit.peaks`): what the file means between
+its rows is the interpolant, and the verdict is for every instant of it.
 """
 
 from __future__ import annotations

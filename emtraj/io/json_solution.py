@@ -493,12 +493,13 @@ def _certified(solution: Solution, version: int, path: Path) -> Solution:
     check_certificate(solution.audit, audit_trajectory(robot, solution, times=samples,
                                                        refine=False), str(path))
     if not refined.feasible:
-        worst = refined.worst()
+        worst = refined.violations[0]
         raise SolutionFileError(
             f"{path}: the plan (format {version}, audited on its samples only) exceeds the "
             f"{worst.constraint} limit of joint '{worst.joint}' between its samples (ratio "
             f"{worst.ratio:.6g} at t = {worst.time:.6g} s); re-plan")
-    return dataclasses.replace(solution, audit=refined)
+    return dataclasses.replace(solution, audit=refined, cost=refined.cost,
+                               energy=refined.energy)
 
 
 def _read_family(read: _Reader, document: dict, kind: str, segments: int,

@@ -160,7 +160,7 @@ def check_certificate(stored: Audit, recomputed: Audit, where: str) -> None:
                 "trajectory is not the one that was audited; re-plan"
             )
     if recomputed.feasible != stored.feasible or not recomputed.feasible:
-        worst = recomputed.worst()
+        worst = (recomputed.violations or (recomputed.worst(),))[0]
         raise SolutionFileError(
             f"{where}: the trajectory in the file exceeds the {worst.constraint} limit of joint "
             f"'{worst.joint}' (ratio {worst.ratio:.6g}); a solution file must hold a feasible "

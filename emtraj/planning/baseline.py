@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..audit.dense import audit_trajectory, spline_evaluator, spline_kinematics
+from ..audit.dense import audit_spline
 from ..constraints import Constraint
 from ..errors import TaskError
 from ..model import dynamics
@@ -273,9 +273,8 @@ def constant_limit_solution(
     family, waypoints = as_bspline(profile)
     duration = profile.duration
     points = family.segments * max(points_per_span, -(-min_points // family.segments)) + 1
-    kinematics = spline_kinematics(family, waypoints, duration, points)
-    audit = audit_trajectory(robot, kinematics, motors, constraints, mu=mu, friction=friction,
-                             between=spline_evaluator(family, waypoints, duration))
+    audit, _, _ = audit_spline(robot, family, waypoints, duration, points, motors, constraints,
+                               mu=mu, friction=friction)
     stats = SolverStats(solver=solver, status=BASELINE_STATUS, iterations=0, solve_time=0.0,
                         build_time=0.0, starts=0, grid_points=points)
     return Solution(

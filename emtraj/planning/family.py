@@ -200,10 +200,6 @@ class ProblemSource(Protocol):
     def constraints(self) -> tuple[Constraint, ...]:
         """The limits every plan keeps."""
 
-    @property
-    def duration_bounds(self) -> tuple[float, float]:
-        """Bounds on T_f [s]."""
-
     audit_friction: FrictionModel
 
     def family_problem(self, spline: Spline, intervals_per_segment: int,

@@ -51,10 +51,10 @@ from .starts import DEFAULT_STARTS, StartingGuess, starting_guess
 
 #: The adaptive strategy's first level takes this many of the starting guesses (the
 #: minimum-jerk ones of :data:`DEFAULT_STARTS`), the second only when the first gives no
-#: audited plan (:func:`emtraj.planning.adaptive._solve_level`); later levels start from the
-#: previous
-#: level.
+#: audited plan (:meth:`~emtraj.planning.adaptive.AdaptivePlan.solve_family`); later levels
+#: start from the previous level.
 ADAPTIVE_STARTS = 2
+
 
 class Planner(OnProblem):
     """Plans point-to-point moves for one robot, building each NLP once."""

@@ -16,10 +16,8 @@ from ..audit.dense import (
     KINEMATICS,
     Audit,
     KinematicsAt,
-    audit_trajectory,
+    audit_spline,
     constraint_ratios,
-    spline_evaluator,
-    spline_kinematics,
     trajectory_samples,
 )
 from ..constraints import MotorSpeed
@@ -179,10 +177,9 @@ def audited(source: ProblemSource, problem: SplineTranscription, task: Task, res
     the dense kinematics the audit evaluated.
     """
     points = waypoints(task, result.free_points, source.robot)
-    kinematics = spline_kinematics(problem.spline, points, result.duration, problem.n_points)
-    exact = spline_evaluator(problem.spline, points, result.duration)
-    audit = audit_trajectory(source.robot, kinematics, motors, source.constraints, mu=task.mu,
-                             friction=source.audit_friction, between=exact)
+    audit, kinematics, exact = audit_spline(
+        source.robot, problem.spline, points, result.duration, problem.n_points, motors,
+        source.constraints, mu=task.mu, friction=source.audit_friction)
     return audit, points, with_peaks(kinematics, audit, exact)
 
 

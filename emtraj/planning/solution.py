@@ -161,9 +161,8 @@ class Solution:
         return self.evaluate(t)
 
     # The façade methods below import their modules when called: emtraj.io reads Solution
-    # files and emtraj.planning.gap solves the reference (both import this module), emtraj.io.plots
-    # needs
-    # the optional matplotlib.
+    # files and emtraj.planning.gap solves the reference (both import this module), and
+    # emtraj.io.plots needs the optional matplotlib (emtraj.layers.ALLOWED_UPWARD).
 
     def optimality_gap(self, **options: Any) -> OptimalityGap:
         """How far T_f (μ = 1) or J (μ < 1) is from the fine-mesh optimum of the same task,
@@ -178,13 +177,13 @@ class Solution:
 
     def to_csv(self, path: str | os.PathLike, rate_hz: float = 200.0) -> Path:
         """Write :meth:`sample` at ``rate_hz`` [Hz] as CSV; see :func:`emtraj.io.write_csv`."""
-        from ..io import write_csv  # façade: export imports this module
+        from ..io import write_csv  # façade: emtraj.io imports this module
 
         return write_csv(self, path, rate_hz)
 
     def to_json(self, path: str | os.PathLike) -> Path:
         """Save the plan as JSON; see :func:`emtraj.io.write_json` and ``load_solution``."""
-        from ..io import write_json  # façade: export imports this module
+        from ..io import write_json  # façade: emtraj.io imports this module
 
         return write_json(self, path)
 

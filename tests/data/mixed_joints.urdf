@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  A fixed-base tree made to exercise every joint type emtraj.dynamics supports, as Pinocchio 4.1 parses
+  A fixed-base tree made to exercise every joint type emtraj.model.dynamics supports, as Pinocchio 4.1 parses
   them (the Pinocchio joint model each joint becomes is noted on it):
 
   base_link
