@@ -489,7 +489,7 @@ def _certified(solution: Solution, version: int, path: Path) -> Solution:
         check_certificate(solution.audit, refined, str(path))
         return solution
     samples = audit_grid(solution.spline, solution.waypoints, solution.stats.grid_points,
-                         segment_points=0) * solution.duration
+                         legacy=True) * solution.duration
     check_certificate(solution.audit, audit_trajectory(robot, solution, times=samples,
                                                        refine=False), str(path))
     if not refined.feasible:

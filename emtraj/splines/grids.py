@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import TaskError
-from .polynomial import Spline, left_of_knots
+from .polynomial import KNOT_LEFT_LIMIT, Spline, left_of_knots
 
 #: The audit grid is at least this many times finer than the optimiser's.
 AUDIT_DENSITY = 20
@@ -78,20 +78,25 @@ def spline_grid(
     return np.concatenate([tau, extra])[order], weights[order]
 
 
-def audit_grid(spline: Spline, waypoints: np.ndarray, optimiser_points: int,
-               segment_points: int = AUDIT_SEGMENT_POINTS) -> np.ndarray:
+def audit_grid(spline: Spline, waypoints: np.ndarray, optimiser_points: int, *,
+               legacy: bool = False) -> np.ndarray:
     """Normalised times τ in [0, 1] of the dense audit.
 
     Uniform, :data:`AUDIT_DENSITY` times as many intervals as the optimiser's grid, plus
-    ``segment_points`` uniform points inside every segment (0: the grid of solution files of
-    format 3 and older), both sides of every knot and every root of p' and p'' inside each
-    segment (the exact extrema of q and q̇ of a polynomial spline).
+    :data:`AUDIT_SEGMENT_POINTS` uniform points inside every segment, every knot and a point
+    just before and just after it (where the jerk, so the current rate and the voltage, may
+    jump, whichever segment a knot itself is evaluated on) and every root of p' and p'' inside
+    each segment (the exact extrema of q and q̇ of a polynomial spline). ``legacy``: the grid
+    of solution files of format 3 and older (no points inside the segments, none just after a
+    knot).
     """
     n_uniform = AUDIT_DENSITY * max(optimiser_points - 1, 1) + 1
     knots = spline.knot_fractions
-    inside = np.linspace(0.0, 1.0, segment_points + 2)[1:-1]
-    taus = [np.linspace(0.0, 1.0, n_uniform), knots, left_of_knots(spline),
-            (knots[:-1, None] + np.diff(knots)[:, None] * inside[None, :]).ravel()]
+    taus = [np.linspace(0.0, 1.0, n_uniform), knots, left_of_knots(spline)]
+    if not legacy:
+        inside = np.linspace(0.0, 1.0, AUDIT_SEGMENT_POINTS + 2)[1:-1]
+        taus += [knots[1:-1] + KNOT_LEFT_LIMIT,
+                 (knots[:-1, None] + np.diff(knots)[:, None] * inside[None, :]).ravel()]
     coefficients = np.asarray(spline.coefficients(waypoints))  # (segments, degree + 1, n_joints)
     for i, (a, b) in enumerate(zip(knots[:-1], knots[1:], strict=True)):
         for j in range(coefficients.shape[2]):
