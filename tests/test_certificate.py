@@ -89,6 +89,39 @@ def test_no_ratio_sampled_at_1_mhz_exceeds_the_certificate(plan, request):
     assert solution.feasible and max(worst.values()) <= 1.0 + 1e-3
 
 
+def benchmark_moves() -> list:
+    """The nine Table 2 cases and the four arm moves of benchmarks/benchmark_adaptive.py."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from benchmark_adaptive import ARM_MOVES
+    scara = [("scara", (task, mu)) for mu in (1.0, 0.6, 0.2) for task in (1, 2, 3)]
+    return scara + [("arm", ARM_MOVES[name]) for name in ARM_MOVES]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind, move", benchmark_moves(),
+                         ids=lambda v: v if isinstance(v, str) else str(v[0]))
+def test_every_benchmark_plan_keeps_its_certificate_at_1_mhz(kind, move):
+    """The default plan of every Table 2 case and every arm move of the adaptive benchmark,
+    sampled every microsecond: no ratio above the certificate by more than 1e-6 (about 8 min in
+    all; ``benchmarks/benchmark_certificate.py`` prints the same figures)."""
+    root = Path(__file__).resolve().parent.parent / "robots"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if kind == "scara":
+            robot = emtraj.load_robot(root / "scara_irccyn")
+            start, goal, mu = *TASKS[move[0]], move[1]
+        else:
+            folder, start, goal, mu = move
+            lock = {"panda_finger_joint1": 0.02} if folder == "panda" else None
+            robot = emtraj.load_robot(root / folder, lock=lock)
+        solution = emtraj.plan(robot, start, goal, mu=mu)
+        worst = mhz_worst(solution)
+    audit = {(c.constraint, c.joint): c.ratio for c in solution.audit.checks}
+    excess = {key: worst[key] - audit[key] for key in worst}
+    assert max(excess.values()) <= 1e-6, max(excess.items(), key=lambda kv: kv[1])
+
+
 def test_the_certificate_of_a_plan_is_the_audit_of_its_trajectory(default_task3):
     """A plan's certificate is what the public audit finds on it, refined peaks included, and
     the peaks' times lie inside the move."""
