@@ -164,6 +164,11 @@ def _field(source: Any, name: str) -> Any:
     return getattr(source, name)
 
 
+def _kinematics_of(sampled: Any) -> list[np.ndarray]:
+    """q, q̇, q̈, q⃛ of samples (a mapping or an object with those fields), as 2-D arrays."""
+    return [np.atleast_2d(np.asarray(_field(sampled, k), dtype=float)) for k in KINEMATICS]
+
+
 def sampled_kinematics(trajectory: Any, times: Any = None, points: int = AUDIT_POINTS):
     """(t, q, q̇, q̈, q⃛) of a trajectory: its own samples, or ``trajectory.evaluate`` at
     ``times`` [s], else at its ``audit_times()``, else at ``points`` uniform times.
@@ -178,7 +183,7 @@ def sampled_kinematics(trajectory: Any, times: Any = None, points: int = AUDIT_P
     else:
         sampled = trajectory
         t = np.asarray(_field(sampled, "t"), dtype=float)
-    kinematics = [np.atleast_2d(np.asarray(_field(sampled, k), dtype=float)) for k in KINEMATICS]
+    kinematics = _kinematics_of(sampled)
     if t.ndim != 1 or len(t) < 2 or not np.all(np.diff(t) >= 0) or not t[-1] > t[0]:
         raise TaskError("the trajectory's times must be at least two increasing times [s]")
     for name, values in zip(KINEMATICS, kinematics, strict=True):
@@ -210,8 +215,7 @@ def trajectory_evaluator(trajectory: Any) -> KinematicsAt | None:
         return None
 
     def kinematics(t: np.ndarray) -> list[np.ndarray]:
-        sampled = trajectory.evaluate(t)
-        return [np.atleast_2d(np.asarray(_field(sampled, k), dtype=float)) for k in KINEMATICS]
+        return _kinematics_of(trajectory.evaluate(t))
     return kinematics
 
 

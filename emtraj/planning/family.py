@@ -281,11 +281,14 @@ class FamilySolve:
 
     # -- the steps ---------------------------------------------------------------------------
 
-    def solve_guesses(self) -> None:
-        """Build the NLP and solve it from every guess."""
+    def __post_init__(self) -> None:
+        """The loop starts from the settings and the warm start."""
         self.means = not self.settings.lazy_means
         self.hull = self.start.speed_hull
         self.row_scale = self.start.row_scale
+
+    def solve_guesses(self) -> None:
+        """Build the NLP and solve it from every guess."""
         duals = [self.start.multipliers[i] if i < len(self.start.multipliers) else None
                  for i in range(len(self.guesses))]
         self.rebuild(self.start.extra_points, warm=any(d is not None for d in duals))

@@ -193,6 +193,8 @@ def with_peaks(kinematics: dict[str, np.ndarray], audit: Audit, exact: Kinematic
     peaks = np.setdiff1d([c.time for c in audit.violations if not c.over_the_move], t)
     if peaks.size == 0:
         return kinematics
+    # all of them evaluated again, in one batch: the spline's values at a time depend on the
+    # batch by the last bit, and the repairs' figures (docs/benchmarks.md) are those of this
     times = np.union1d(t, peaks)
     return {"t": times} | dict(zip(KINEMATICS, exact(times), strict=True))
 
